@@ -1,0 +1,45 @@
+# Two set-up commands (README): `make main` (train + meta-evaluate the default task), `make test` (the tests).
+# Both create .venv and install everything on a fresh machine; later runs reuse it.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+# The CPU build of torch first, so that no dependency pulls a multi-GB CUDA build on a CPU machine.
+TORCH_VERSION ?= 2.13.0
+STAMP := $(VENV)/.installed
+
+.PHONY: setup main test pytest pytest-slow lint format check-codestyle type clean
+
+$(STAMP): setup.cfg pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet "torch==$(TORCH_VERSION)"
+	$(PY) -m pip install --quiet -e ".[all]"
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+main: $(STAMP)
+	$(PY) -m sb3_trmrl main
+
+test: $(STAMP)
+	$(MAKE) lint type pytest
+
+pytest: $(STAMP)
+	$(PY) -m pytest -n 2 --durations=10
+
+pytest-slow: $(STAMP)
+	$(PY) -m pytest -m slow --durations=10
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check sb3_trmrl tests benchmarks
+	$(VENV)/bin/ruff format --check sb3_trmrl tests benchmarks
+
+format: $(STAMP)
+	$(VENV)/bin/ruff check --fix sb3_trmrl tests benchmarks
+	$(VENV)/bin/ruff format sb3_trmrl tests benchmarks
+
+type: $(STAMP)
+	$(VENV)/bin/mypy
+
+clean:
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache *.egg-info

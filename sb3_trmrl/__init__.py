@@ -1,0 +1,30 @@
+"""sb3_trmrl: TrMRL (Melo, ICML 2022) for Stable-Baselines3. Importing it registers the ``TrMRL-*`` env ids."""
+
+import os
+
+from sb3_trmrl.envs import ENV_IDS, make_trial_env, register_envs
+from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout
+from sb3_trmrl.policies import PRESETS, TrMRLPolicy, register_policy_alias
+from sb3_trmrl.torch_layers import TrMRLExtractor
+from sb3_trmrl.wrappers import StateOnlyWrapper, TransitionWindowWrapper, TrialWrapper
+
+with open(os.path.join(os.path.dirname(__file__), "version.txt")) as file_handler:
+    __version__ = file_handler.read().strip()
+
+register_envs()
+register_policy_alias()
+
+__all__ = [
+    "ENV_IDS",
+    "MASK_KEY",
+    "PRESETS",
+    "TRANSITIONS_KEY",
+    "StateOnlyWrapper",
+    "TransitionLayout",
+    "TrMRLExtractor",
+    "TrMRLPolicy",
+    "TransitionWindowWrapper",
+    "TrialWrapper",
+    "__version__",
+    "make_trial_env",
+]

@@ -1,0 +1,77 @@
+"""Registration table of the ``TrMRL-*`` meta-task env ids and their one factory, :func:`make_trial_env`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+from gymnasium.envs.registration import load_env_creator
+
+from sb3_trmrl.envs.tasks import SPLITS, check_choice, check_positive_int
+from sb3_trmrl.wrappers import MEMORY_MODES, TRIAL_ENDS, TransitionWindowWrapper, make_meta_env
+
+__all__ = ["ENV_IDS", "make_trial_env", "register_envs"]
+
+_MUJOCO = {"episodes_per_trial": 2, "max_episode_steps": 200}
+_METAWORLD = {"episodes_per_trial": 10, "max_episode_steps": 500}
+
+#: env id -> (meta-task env class path, registration kwargs)
+ENV_IDS: dict[str, tuple[str, dict[str, Any]]] = {
+    "TrMRL-PointGoal-v0": ("sb3_trmrl.envs.toy:PointGoalEnv", {"episodes_per_trial": 2, "max_episode_steps": 20}),
+    "TrMRL-HalfCheetahVel-v0": ("sb3_trmrl.envs.mujoco:HalfCheetahVelEnv", _MUJOCO),
+    "TrMRL-HalfCheetahDir-v0": ("sb3_trmrl.envs.mujoco:HalfCheetahDirEnv", _MUJOCO),
+    "TrMRL-AntDir-v0": ("sb3_trmrl.envs.mujoco:AntDirEnv", _MUJOCO),
+    "TrMRL-ML1-Reach-v0": ("sb3_trmrl.envs.metaworld:MetaWorldML1Env", {**_METAWORLD, "task_name": "reach-v3"}),
+    "TrMRL-ML1-Push-v0": ("sb3_trmrl.envs.metaworld:MetaWorldML1Env", {**_METAWORLD, "task_name": "push-v3"}),
+    "TrMRL-ML1-PickPlace-v0": ("sb3_trmrl.envs.metaworld:MetaWorldML1Env", {**_METAWORLD, "task_name": "pick-place-v3"}),
+    "TrMRL-ML1-v0": ("sb3_trmrl.envs.metaworld:MetaWorldML1Env", _METAWORLD),
+    "TrMRL-ML45-v0": ("sb3_trmrl.envs.metaworld:MetaWorldML45Env", _METAWORLD),
+}
+
+
+def make_trial_env(
+    env_class: str,
+    n_transitions: int = 5,
+    memory: str = "episode",
+    episodes_per_trial: int = 2,
+    max_episode_steps: int | None = 200,
+    split: str = "train",
+    task_index: int | None = None,
+    trial_end: str = "terminated",
+    **env_kwargs: Any,
+) -> TransitionWindowWrapper:
+    """
+    Build a meta-task env and wrap it into trials with the transition-window observation.
+
+    This is the entry point of every ``TrMRL-*`` id; ``gym.make(id, **kwargs)`` forwards its kwargs here.
+
+    >>> env = make_trial_env("sb3_trmrl.envs.toy:PointGoalEnv", n_transitions=3, max_episode_steps=20)
+    >>> env.observation_space["transitions"].shape
+    (3, 6)
+
+    :param env_class: ``"module:Class"`` of the meta-task env (see :class:`sb3_trmrl.envs.tasks.MetaTaskEnv`)
+    :param n_transitions: window length N (paper: 5)
+    :param memory: ``"episode"`` (window cleared at each inner episode, the paper's code) or ``"trial"``
+    :param episodes_per_trial: inner episodes per trial K (paper: 2 MuJoCo, 10 MetaWorld)
+    :param max_episode_steps: inner episode length (paper: 200 MuJoCo, 500 MetaWorld)
+    :param split: ``"train"`` or ``"test"`` (fixed held-out tasks)
+    :param task_index: use the k-th task of the split in every trial (evaluation), or None to draw one per trial
+    :param trial_end: ``"terminated"`` (paper: the trial's end is not bootstrapped) or ``"truncated"``
+    :param env_kwargs: task-specific kwargs of the env class (``velocity_range``, ``task_name``, ...)
+    :return: the env
+    """
+    # Validate the cheap arguments before building a possibly slow simulator.
+    check_positive_int("n_transitions", n_transitions)
+    check_positive_int("episodes_per_trial", episodes_per_trial)
+    check_choice("memory", memory, MEMORY_MODES)
+    check_choice("split", split, SPLITS)
+    check_choice("trial_end", trial_end, TRIAL_ENDS)
+    env = load_env_creator(env_class)(**env_kwargs)
+    return make_meta_env(env, episodes_per_trial, max_episode_steps, n_transitions, memory, split, task_index, trial_end)
+
+
+def register_envs() -> None:
+    """Register every id of :data:`ENV_IDS` with gymnasium (idempotent; runs at ``import sb3_trmrl``)."""
+    for env_id, (env_class, kwargs) in ENV_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(env_id, entry_point="sb3_trmrl.envs:make_trial_env", kwargs={"env_class": env_class, **kwargs})

@@ -1,0 +1,154 @@
+"""MetaWorld ML1 and ML45 (v3 envs, hidden goal) as meta-task envs, built from ``metaworld.ML1`` / ``metaworld.ML45``.
+
+The gym ids ``Meta-World/ML1-train`` / ``make_vec`` are not used: in MetaWorld 3.1.1 the ML1 train id yields
+the *test* goals (``shared/reference/ecosystem.md`` §4). Instead each env holds the benchmark's own task lists:
+ML1 has 50 train and 50 different held-out test goal variations of one task; ML45 has 45 train classes x 50
+variations and 5 held-out classes x 50 variations. A benchmark is built once per process and
+``(name, seed)`` (ML45 takes about 30 s). The goal is hidden: the last 3 observation dims are zeros.
+"""
+
+from __future__ import annotations
+
+import pickle
+from functools import cache
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+try:
+    import metaworld
+    from metaworld.sawyer_xyz_env import SawyerXYZEnv
+except ImportError as error:  # pragma: no cover - depends on the installed extras
+    raise ImportError(
+        "The TrMRL MetaWorld envs need MetaWorld: pip install 'sb3_trmrl[metaworld]' (metaworld==3.1.1 with mujoco==3.3.0)"
+    ) from error
+
+from sb3_trmrl.envs.tasks import ListTaskSampler
+
+__all__ = ["ML1_TASK_NAMES", "MetaWorldML1Env", "MetaWorldML45Env", "get_benchmark"]
+
+#: the valid ``task_name`` values of :class:`MetaWorldML1Env` (all v3 envs)
+ML1_TASK_NAMES: list[str] = sorted(metaworld.ML1.ENV_NAMES)
+
+
+@cache
+def get_benchmark(name: str, seed: int = 0) -> metaworld.Benchmark:
+    """
+    ``metaworld.ML1(name, seed=seed)``, or ``metaworld.ML45(seed=seed)`` for ``name="ML45"``, built once per process.
+
+    :param name: an ML1 task name (e.g. ``"reach-v3"``) or ``"ML45"``
+    :param seed: the benchmark seed, which fixes the goal variations
+    :return: the (shared, do not modify) benchmark
+    """
+    if name == "ML45":
+        return metaworld.ML45(seed=seed)
+    return metaworld.ML1(name, seed=seed)
+
+
+def _task_sampler(benchmark: metaworld.Benchmark) -> ListTaskSampler:
+    """The train / test task lists of ``benchmark``; a task is described by its class, split, index and ``rand_vec``."""
+    splits = {"train": benchmark.train_tasks, "test": benchmark.test_tasks}
+    index = {task.data: (split, k) for split, tasks in splits.items() for k, task in enumerate(tasks)}
+
+    def describe(task: Any) -> dict[str, Any]:
+        split, task_index = index[task.data]
+        rand_vec = pickle.loads(task.data)["rand_vec"]
+        return {"task_name": task.env_name, "split": split, "task_index": task_index, "rand_vec": [float(v) for v in rand_vec]}
+
+    return ListTaskSampler(splits["train"], splits["test"], describe)
+
+
+class _MetaWorldEnv(gym.Env):
+    """
+    Shared part of the ML1 and ML45 envs: a float32 view of the current MetaWorld env, seeded by ``reset(seed=...)``.
+
+    :param benchmark: the MetaWorld benchmark
+    :param render_mode: passed to the MetaWorld envs (``"human"``, ``"rgb_array"`` or ``"depth_array"``)
+    """
+
+    metadata: dict[str, Any] = {key: SawyerXYZEnv.metadata[key] for key in ("render_modes", "render_fps")}  # noqa: RUF012
+    _env: SawyerXYZEnv  # the MetaWorld env of the current task's class
+
+    def __init__(self, benchmark: metaworld.Benchmark, render_mode: str | None = None) -> None:
+        super().__init__()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"Unknown render_mode {render_mode!r}; expected one of {self.metadata['render_modes']!r}")
+        self.render_mode = render_mode
+        self.benchmark = benchmark
+        self.task_sampler = _task_sampler(benchmark)
+        self._classes = {**benchmark.train_classes, **benchmark.test_classes}
+        self._envs: dict[str, SawyerXYZEnv] = {}
+        self.set_task(benchmark.train_tasks[0])  # a MetaWorld env cannot step or reset before set_task
+        bounds = self._env.sawyer_observation_space  # the same for every v3 env with a hidden goal
+        self.observation_space = spaces.Box(bounds.low.astype(np.float32), bounds.high.astype(np.float32), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+
+    def set_task(self, task: Any) -> None:
+        """
+        Switch to the MetaWorld env of the task's class (created on first use) and set the task (applied at the next reset).
+
+        :param task: a ``metaworld.Task`` of :attr:`task_sampler`
+        """
+        if task.env_name not in self._envs:
+            env = self._classes[task.env_name](render_mode=self.render_mode)  # type: ignore[arg-type]  # checked in __init__
+            if self._np_random is not None:  # keep a later-created env reproducible under reset(seed=...)
+                env.seed(int(self.np_random.integers(2**31)))
+            self._envs[task.env_name] = env
+        self._env = self._envs[task.env_name]
+        self._env.set_task(task)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is not None:  # MetaWorld's reset ignores its seed argument
+            self._env.seed(seed)
+        obs, info = self._env.reset()
+        return obs.astype(np.float32), info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self._env.step(action)
+        return obs.astype(np.float32), float(reward), bool(terminated), bool(truncated), info
+
+    def render(self) -> Any:
+        return self._env.render()
+
+    def close(self) -> None:
+        for env in self._envs.values():
+            env.close()
+
+
+class MetaWorldML1Env(_MetaWorldEnv):
+    """
+    MetaWorld ML1: one manipulation task with 50 train and 50 held-out test goal variations (goal hidden).
+
+    ``info["task"]`` is ``{"task_name", "split", "task_index", "rand_vec"}``; ``rand_vec`` is MetaWorld's task
+    vector (for most tasks the object's initial position then the goal position). Steps return MetaWorld's
+    info (with ``success``); an inner episode is truncated at 500 steps.
+
+    :param task_name: a v3 task name such as ``"reach-v3"`` (see :data:`ML1_TASK_NAMES`)
+    :param benchmark_seed: seed of ``metaworld.ML1``, which fixes the train and test goals
+    :param render_mode: ``"human"``, ``"rgb_array"``, ``"depth_array"`` or None
+    """
+
+    def __init__(self, task_name: str | None = None, benchmark_seed: int = 0, render_mode: str | None = None) -> None:
+        if task_name not in ML1_TASK_NAMES:
+            hint = " Pass one, e.g. gym.make('TrMRL-ML1-v0', task_name='reach-v3')." if task_name is None else ""
+            raise ValueError(f"Unknown ML1 task_name {task_name!r}; expected one of {ML1_TASK_NAMES!r}.{hint}")
+        self.task_name = task_name
+        super().__init__(get_benchmark(task_name, int(benchmark_seed)), render_mode)
+
+
+class MetaWorldML45Env(_MetaWorldEnv):
+    """
+    MetaWorld ML45: train on 45 task classes x 50 variations, test on 5 held-out classes x 50 variations (goal hidden).
+
+    One MetaWorld env per class, created when a task of that class is first set. ``info["task"]`` is as in
+    :class:`MetaWorldML1Env`; ``task_name`` tells the class.
+
+    :param benchmark_seed: seed of ``metaworld.ML45``, which fixes the variations
+    :param render_mode: ``"human"``, ``"rgb_array"``, ``"depth_array"`` or None
+    """
+
+    def __init__(self, benchmark_seed: int = 0, render_mode: str | None = None) -> None:
+        super().__init__(get_benchmark("ML45", int(benchmark_seed)), render_mode)

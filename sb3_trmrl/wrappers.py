@@ -1,0 +1,247 @@
+"""Trials (several inner episodes of one task = one gymnasium episode) and the transition-window observation."""
+
+from __future__ import annotations
+
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+
+from sb3_trmrl.envs.tasks import SPLITS, MetaTaskEnv, check_choice, check_positive_int
+from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout
+
+__all__ = ["MEMORY_MODES", "TRIAL_ENDS", "StateOnlyWrapper", "TransitionWindowWrapper", "TrialWrapper", "make_meta_env"]
+
+MEMORY_MODES = ("episode", "trial")
+TRIAL_ENDS = ("terminated", "truncated")
+
+
+class TrialWrapper(gym.Wrapper):
+    """
+    Turn a meta-task env into trials: one gymnasium episode = ``episodes_per_trial`` inner episodes of one task.
+
+    The task is drawn at each (outer) reset from this wrapper's seeded generator (``split="test"`` draws from
+    the fixed held-out tasks; ``task_index`` or ``reset(options={"task_index": k})`` picks the k-th one).
+    Inner episodes end when the inner env terminates (e.g. an Ant fall) or truncates, or after
+    ``max_episode_steps``; they are reset here, without ending the gymnasium episode. As in the paper's
+    code, the trial's end is a termination by default (no value bootstrap).
+
+    Every step's info carries ``task`` (JSON description), ``episode_in_trial`` (index of the inner episode
+    the returned observation belongs to) and, on the step that reset the inner env, ``inner_reset=True``
+    and ``inner_terminated``. The last step of a trial adds ``episode_returns``, and when the inner env
+    reports ``info["success"]`` (MetaWorld), ``episode_successes`` and ``is_success`` (success of the last
+    inner episode, which SB3 logs as ``rollout/success_rate``).
+
+    :param env: a meta-task env (see :class:`sb3_trmrl.envs.tasks.MetaTaskEnv`)
+    :param episodes_per_trial: inner episodes per trial (K)
+    :param max_episode_steps: length of an inner episode (None: only the inner env decides)
+    :param split: ``"train"`` or ``"test"`` task set
+    :param task_index: always use this task of the split (for evaluation); None draws one per trial
+    :param trial_end: ``"terminated"`` (paper: no bootstrap at a trial's end) or ``"truncated"``
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        episodes_per_trial: int = 2,
+        max_episode_steps: int | None = None,
+        split: str = "train",
+        task_index: int | None = None,
+        trial_end: str = "terminated",
+    ) -> None:
+        super().__init__(env)
+        if not isinstance(env, MetaTaskEnv):
+            raise TypeError(f"TrialWrapper needs an env with `task_sampler` and `set_task`, got {env!r}")
+        self.episodes_per_trial = check_positive_int("episodes_per_trial", episodes_per_trial)
+        self.max_episode_steps = None if max_episode_steps is None else check_positive_int("max_episode_steps", max_episode_steps)
+        check_choice("split", split, SPLITS)
+        check_choice("trial_end", trial_end, TRIAL_ENDS)
+        self.split, self.trial_end = split, trial_end
+        self.task_sampler = env.task_sampler
+        self.task_index = task_index
+        if task_index is not None:
+            self.task_sampler.get(split, task_index)  # validates the index early
+        self._task_rng, _ = seeding.np_random()
+        self._task: Any = None
+        self._task_info: dict[str, Any] = {}
+        self._episode = 0
+        self._step_in_episode = 0
+        self._returns: list[float] = []
+        self._successes: list[bool] = []
+        self._current_return = 0.0
+        self._current_success = False
+
+    @property
+    def task(self) -> Any:
+        """The current trial's task."""
+        return self._task
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        if seed is not None:
+            self._task_rng, _ = seeding.np_random(seed)
+        task_index = (options or {}).get("task_index", self.task_index)
+        if task_index is None:
+            self._task = self.task_sampler.sample(self.split, self._task_rng)
+        else:
+            self._task = self.task_sampler.get(self.split, task_index)
+        self._task_info = self.task_sampler.describe(self._task)
+        self.env.set_task(self._task)  # type: ignore[attr-defined]
+        obs, info = self.env.reset(seed=seed)
+        self._episode = 0
+        self._returns, self._successes = [], []
+        self._start_inner_episode()
+        info["task"], info["episode_in_trial"] = self._task_description(), 0
+        return obs, info
+
+    def _task_description(self) -> dict[str, Any]:
+        # A fresh copy per step: users (and gymnasium's checker) may keep or modify the infos they get.
+        return {key: list(value) if isinstance(value, list) else value for key, value in self._task_info.items()}
+
+    def _start_inner_episode(self) -> None:
+        self._step_in_episode = 0
+        self._current_return = 0.0
+        self._current_success = False
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._step_in_episode += 1
+        self._current_return += float(reward)
+        if "success" in info:
+            self._current_success = self._current_success or bool(info["success"] >= 1.0)
+        info["task"], info["episode_in_trial"] = self._task_description(), self._episode
+        horizon_hit = self.max_episode_steps is not None and self._step_in_episode >= self.max_episode_steps
+        if not (terminated or truncated or horizon_hit):
+            return obs, reward, False, False, info
+
+        self._returns.append(self._current_return)
+        if "success" in info:
+            self._successes.append(self._current_success)
+        self._episode += 1
+        if self._episode >= self.episodes_per_trial:
+            info["episode_returns"] = list(self._returns)
+            if self._successes:
+                info["episode_successes"] = list(self._successes)
+                info["is_success"] = self._successes[-1]
+            end_by_termination = self.trial_end == "terminated"
+            return obs, reward, end_by_termination, not end_by_termination, info
+
+        info["inner_reset"], info["inner_terminated"] = True, bool(terminated)
+        info["final_inner_observation"] = obs
+        obs, _ = self.env.reset()
+        self._start_inner_episode()
+        info["episode_in_trial"] = self._episode
+        return obs, reward, False, False, info
+
+
+class TransitionWindowWrapper(gym.Wrapper):
+    """
+    Observe the last ``n_transitions`` tokens ``[s_t, a_{t-1}, r_{t-1}, done_{t-1}]`` plus a validity mask.
+
+    The layout is :class:`sb3_trmrl.layout.TransitionLayout`: oldest token first, the current token last,
+    zero right-padding after it (mask 0). An episode's first token has zero action, reward and done. With
+    ``memory="episode"`` (the paper's code) the window is cleared at every inner episode start; with
+    ``memory="trial"`` it is carried across the inner episodes of a trial and the first token of inner
+    episode k > 0 holds the last action and reward of episode k-1 with ``done = 1``.
+
+    >>> from sb3_trmrl.envs.toy import PointGoalEnv
+    >>> env = TransitionWindowWrapper(TrialWrapper(PointGoalEnv(), max_episode_steps=20), n_transitions=4)
+    >>> obs, _ = env.reset(seed=0)
+    >>> obs["transitions"].shape, obs["mask"].tolist()
+    ((4, 6), [1.0, 0.0, 0.0, 0.0])
+
+    :param env: env with flat Box observations and actions (usually a :class:`TrialWrapper`)
+    :param n_transitions: window length N (the paper's ``wm_size``: 5)
+    :param memory: ``"episode"`` or ``"trial"``
+    """
+
+    def __init__(self, env: gym.Env, n_transitions: int = 5, memory: str = "episode") -> None:
+        super().__init__(env)
+        self.n_transitions = check_positive_int("n_transitions", n_transitions)
+        check_choice("memory", memory, MEMORY_MODES)
+        self.memory = memory
+        obs_space, action_space = env.observation_space, env.action_space
+        if not isinstance(obs_space, spaces.Box) or not isinstance(action_space, spaces.Box):
+            raise TypeError(
+                "TransitionWindowWrapper needs Box observation and action spaces, "
+                f"got {obs_space!r} and {action_space!r}"
+            )
+        self.layout = TransitionLayout(int(np.prod(obs_space.shape)), int(np.prod(action_space.shape)))
+        self.observation_space = self.layout.observation_space(self.n_transitions)
+        self._tokens = np.zeros((self.n_transitions, self.layout.token_dim), dtype=np.float32)
+        self._n_valid = 0
+
+    def _clear(self) -> None:
+        self._tokens[:] = 0.0
+        self._n_valid = 0
+
+    def _push(self, obs: Any, action: Any, reward: float, done: float) -> dict[str, np.ndarray]:
+        if self._n_valid < self.n_transitions:
+            row = self._n_valid
+            self._n_valid += 1
+        else:
+            self._tokens[:-1] = self._tokens[1:]
+            row = self.n_transitions - 1
+        self.layout.write_token(self._tokens[row], obs, action, reward, done)
+        mask = np.zeros(self.n_transitions, dtype=np.float32)
+        mask[: self._n_valid] = 1.0
+        return {TRANSITIONS_KEY: self._tokens.copy(), MASK_KEY: mask}
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._clear()
+        return self._push(obs, None, 0.0, 0.0), info
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if info.get("inner_reset", False):
+            if self.memory == "episode":
+                self._clear()
+                return self._push(obs, None, 0.0, 0.0), reward, terminated, truncated, info
+            return self._push(obs, action, float(reward), 1.0), reward, terminated, truncated, info
+        return self._push(obs, action, float(reward), 0.0), reward, terminated, truncated, info
+
+
+class StateOnlyWrapper(gym.ObservationWrapper):
+    """
+    Reduce a window observation to the current state ``s_t`` (a memoryless baseline's input).
+
+    :param env: an env whose stack contains a :class:`TransitionWindowWrapper`
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.layout: TransitionLayout = env.get_wrapper_attr("layout")
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.layout.obs_dim,), dtype=np.float32)
+
+    def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        current = int(observation[MASK_KEY].sum()) - 1
+        return observation[TRANSITIONS_KEY][current, self.layout.state].copy()
+
+
+def make_meta_env(
+    env: gym.Env,
+    episodes_per_trial: int,
+    max_episode_steps: int | None,
+    n_transitions: int = 5,
+    memory: str = "episode",
+    split: str = "train",
+    task_index: int | None = None,
+    trial_end: str = "terminated",
+) -> TransitionWindowWrapper:
+    """
+    Wrap a meta-task env into trials with the transition-window observation (what every ``TrMRL-*`` id returns).
+
+    :param env: the meta-task env
+    :param episodes_per_trial: inner episodes per trial
+    :param max_episode_steps: length of an inner episode
+    :param n_transitions: window length N
+    :param memory: ``"episode"`` or ``"trial"``
+    :param split: ``"train"`` or ``"test"``
+    :param task_index: fixed task of the split, or None
+    :param trial_end: ``"terminated"`` or ``"truncated"``
+    :return: the wrapped env
+    """
+    trial = TrialWrapper(env, episodes_per_trial, max_episode_steps, split, task_index, trial_end)
+    return TransitionWindowWrapper(trial, n_transitions, memory)

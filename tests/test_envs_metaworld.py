@@ -1,0 +1,159 @@
+"""MetaWorld ML1 / ML45 meta-task envs: spaces and checkers, task splits, seeding and 10-episode trials."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import sb3_trmrl  # noqa: F401  (registers the TrMRL-* ids)
+
+pytest.importorskip("metaworld")
+
+from sb3_trmrl.envs.metaworld import ML1_TASK_NAMES, MetaWorldML1Env, MetaWorldML45Env
+
+pytestmark = pytest.mark.metaworld
+
+
+def _run_trial(env: gym.Env, seed: int) -> tuple[list[dict], bool]:
+    """Run one trial with random actions; return every step's info and whether it ended by termination."""
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    infos = []
+    while True:
+        _, _, terminated, truncated, info = env.step(env.action_space.sample())
+        infos.append(info)
+        if terminated or truncated:
+            return infos, terminated
+
+
+def test_ml1_reach_passes_checkers():
+    env = gym.make("TrMRL-ML1-Reach-v0")
+    sb3_check_env(env, warn=True)
+    gym_check_env(env, skip_render_check=True)
+    obs, info = env.reset(seed=0)
+    assert obs["transitions"].shape == (5, 45) and obs["transitions"].dtype == np.float32
+    assert obs["mask"].tolist() == [1.0, 0.0, 0.0, 0.0, 0.0]
+    assert info["task"]["task_name"] == "reach-v3" and info["task"]["split"] == "train"
+    env.close()
+
+
+def test_inner_env_spaces_and_checker():
+    env = MetaWorldML1Env("reach-v3")
+    assert env.observation_space.shape == (39,) and env.observation_space.dtype == np.float32
+    assert env.action_space == gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
+    assert "rgb_array" in env.metadata["render_modes"]
+    gym_check_env(env, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    assert obs.dtype == np.float32 and np.all(obs[-3:] == 0.0)  # the goal is hidden
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert obs.dtype == np.float32 and isinstance(reward, float) and "success" in info
+    assert not terminated and not truncated
+
+
+def test_ml1_task_name_validation():
+    with pytest.raises(ValueError, match="reach-v3") as excinfo:
+        gym.make("TrMRL-ML1-v0")
+    assert "None" in str(excinfo.value) and "door-open-v3" in str(excinfo.value)
+    with pytest.raises(ValueError, match="nope-v3"):
+        gym.make("TrMRL-ML1-v0", task_name="nope-v3")
+    env = gym.make("TrMRL-ML1-v0", task_name="door-open-v3")
+    _, info = env.reset(seed=1)
+    assert info["task"]["task_name"] == "door-open-v3"
+    env.step(env.action_space.sample())
+    assert ML1_TASK_NAMES == sorted(ML1_TASK_NAMES) and "reach-v3" in ML1_TASK_NAMES
+
+
+def test_ml1_goal_splits_are_disjoint_and_reproducible():
+    first, second = MetaWorldML1Env("reach-v3"), MetaWorldML1Env("reach-v3")
+    goals = {}
+    for split in ("train", "test"):
+        tasks = first.task_sampler.tasks(split)
+        assert len(tasks) == 50
+        goals[split] = {tuple(first.task_sampler.describe(task)["rand_vec"]) for task in tasks}
+        assert len(goals[split]) == 50
+        descriptions = [first.task_sampler.describe(task) for task in tasks]
+        assert descriptions == [second.task_sampler.describe(task) for task in second.task_sampler.tasks(split)]
+    assert not goals["train"] & goals["test"]
+    other_seed = MetaWorldML1Env("reach-v3", benchmark_seed=1)
+    assert other_seed.task_sampler.describe(other_seed.task_sampler.tasks("train")[0]) != first.task_sampler.describe(
+        first.task_sampler.tasks("train")[0]
+    )
+
+
+def test_ml1_same_seed_same_observations_and_tasks():
+    def rollout(seed: int) -> tuple[list[np.ndarray], list[list[float]]]:
+        env = gym.make("TrMRL-ML1-Reach-v0", max_episode_steps=5, episodes_per_trial=2)
+        env.action_space.seed(seed)
+        observations, tasks = [], []
+        obs, info = env.reset(seed=seed)
+        for _ in range(3):
+            tasks.append(info["task"]["rand_vec"])
+            observations.append(obs["transitions"])
+            for _ in range(10):
+                obs, *_ = env.step(env.action_space.sample())
+                observations.append(obs["transitions"])
+            obs, info = env.reset()
+        return observations, tasks
+
+    obs_a, tasks_a = rollout(3)
+    obs_b, tasks_b = rollout(3)
+    assert tasks_a == tasks_b and len({tuple(t) for t in tasks_a}) > 1
+    for a, b in zip(obs_a, obs_b, strict=True):
+        np.testing.assert_array_equal(a, b)
+    _, tasks_c = rollout(4)
+    assert tasks_c != tasks_a
+
+
+def test_ml1_task_index_picks_the_test_goal():
+    env = gym.make("TrMRL-ML1-Reach-v0", split="test", task_index=7)
+    sampler = env.unwrapped.task_sampler
+    expected = sampler.describe(sampler.tasks("test")[7])
+    assert expected["split"] == "test" and expected["task_index"] == 7
+    for seed in (0, 1):
+        _, info = env.reset(seed=seed)
+        assert info["task"] == expected
+    _, info = env.reset(options={"task_index": 3})
+    assert info["task"]["rand_vec"] == sampler.describe(sampler.tasks("test")[3])["rand_vec"]
+
+
+def test_ml1_trial_of_ten_episodes():
+    env = gym.make("TrMRL-ML1-Reach-v0", max_episode_steps=5)
+    infos, terminated = _run_trial(env, seed=0)
+    assert len(infos) == 50 and terminated
+    episode_in_trial = [info["episode_in_trial"] for info in infos]
+    assert episode_in_trial == sorted(episode_in_trial) and set(episode_in_trial) == set(range(10))
+    assert sum(info.get("inner_reset", False) for info in infos) == 9
+    last = infos[-1]
+    assert len(last["episode_returns"]) == 10 and all(np.isfinite(last["episode_returns"]))
+    assert len(last["episode_successes"]) == 10 and all(isinstance(s, bool) for s in last["episode_successes"])
+    assert last["is_success"] == last["episode_successes"][-1]
+
+
+def test_ml1_full_length_inner_episode_is_reset_at_truncation():
+    """MetaWorld raises when stepped after its 500-step truncation: the trial wrapper must reset it."""
+    env = gym.make("TrMRL-ML1-Reach-v0", episodes_per_trial=2, max_episode_steps=None)
+    infos, terminated = _run_trial(env, seed=0)
+    assert terminated and len(infos) == 1000 and infos[499]["inner_reset"] and len(infos[-1]["episode_returns"]) == 2
+
+
+@pytest.mark.slow
+def test_ml45_classes_and_one_step():
+    env = MetaWorldML45Env()
+    sampler = env.task_sampler
+    train_names = {task.env_name for task in sampler.tasks("train")}
+    test_names = {task.env_name for task in sampler.tasks("test")}
+    assert len(train_names) == 45 and len(test_names) == 5 and not train_names & test_names
+    assert len(sampler.tasks("train")) == 45 * 50 and len(sampler.tasks("test")) == 5 * 50
+    wrapped = gym.make("TrMRL-ML45-v0", split="test", task_index=100)
+    obs, info = wrapped.reset(seed=0)
+    assert info["task"]["task_name"] in test_names and obs["transitions"].shape == (5, 45)
+    obs, reward, terminated, truncated, info = wrapped.step(wrapped.action_space.sample())
+    assert np.isfinite(reward) and not terminated and not truncated and info["episode_in_trial"] == 0
+    for index in (0, 2000):  # switching classes creates (and then reuses) one MetaWorld env per class
+        env.set_task(sampler.tasks("train")[index])
+        env.reset(seed=index)
+        env.step(env.action_space.sample())
+    assert len(env._envs) == 2
