@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import importlib
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -9,12 +12,19 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import sb3_trmrl  # noqa: F401  (registers the TrMRL-* ids)
+from sb3_trmrl.envs import ENV_IDS, make_trial_env
 
 pytest.importorskip("metaworld")
 
-from sb3_trmrl.envs.metaworld import ML1_TASK_NAMES, MetaWorldML1Env, MetaWorldML45Env
+from sb3_trmrl.envs.metaworld import ML1_TASK_NAMES, MetaWorldML1Env, MetaWorldML45Env, get_benchmark
 
 pytestmark = pytest.mark.metaworld
+
+
+def _make_reach(**kwargs) -> gym.Env:
+    """TrMRL-ML1-Reach-v0 with overridden trial kwargs (gym.make would take ``max_episode_steps`` for its own TimeLimit)."""
+    env_class, registered = ENV_IDS["TrMRL-ML1-Reach-v0"]
+    return make_trial_env(env_class, **{**registered, **kwargs})
 
 
 def _run_trial(env: gym.Env, seed: int) -> tuple[list[dict], bool]:
@@ -77,6 +87,8 @@ def test_ml1_goal_splits_are_disjoint_and_reproducible():
         descriptions = [first.task_sampler.describe(task) for task in tasks]
         assert descriptions == [second.task_sampler.describe(task) for task in second.task_sampler.tasks(split)]
     assert not goals["train"] & goals["test"]
+    rebuilt = get_benchmark.__wrapped__("reach-v3", 0)  # a fresh build, bypassing the per-process cache
+    assert rebuilt.train_tasks == first.benchmark.train_tasks and rebuilt.test_tasks == first.benchmark.test_tasks
     other_seed = MetaWorldML1Env("reach-v3", benchmark_seed=1)
     assert other_seed.task_sampler.describe(other_seed.task_sampler.tasks("train")[0]) != first.task_sampler.describe(
         first.task_sampler.tasks("train")[0]
@@ -85,7 +97,7 @@ def test_ml1_goal_splits_are_disjoint_and_reproducible():
 
 def test_ml1_same_seed_same_observations_and_tasks():
     def rollout(seed: int) -> tuple[list[np.ndarray], list[list[float]]]:
-        env = gym.make("TrMRL-ML1-Reach-v0", max_episode_steps=5, episodes_per_trial=2)
+        env = _make_reach(max_episode_steps=5, episodes_per_trial=2)
         env.action_space.seed(seed)
         observations, tasks = [], []
         obs, info = env.reset(seed=seed)
@@ -120,7 +132,7 @@ def test_ml1_task_index_picks_the_test_goal():
 
 
 def test_ml1_trial_of_ten_episodes():
-    env = gym.make("TrMRL-ML1-Reach-v0", max_episode_steps=5)
+    env = _make_reach(max_episode_steps=5)
     infos, terminated = _run_trial(env, seed=0)
     assert len(infos) == 50 and terminated
     episode_in_trial = [info["episode_in_trial"] for info in infos]
@@ -134,7 +146,7 @@ def test_ml1_trial_of_ten_episodes():
 
 def test_ml1_full_length_inner_episode_is_reset_at_truncation():
     """MetaWorld raises when stepped after its 500-step truncation: the trial wrapper must reset it."""
-    env = gym.make("TrMRL-ML1-Reach-v0", episodes_per_trial=2, max_episode_steps=None)
+    env = _make_reach(episodes_per_trial=2, max_episode_steps=None)
     infos, terminated = _run_trial(env, seed=0)
     assert terminated and len(infos) == 1000 and infos[499]["inner_reset"] and len(infos[-1]["episode_returns"]) == 2
 
@@ -157,3 +169,10 @@ def test_ml45_classes_and_one_step():
         env.reset(seed=index)
         env.step(env.action_space.sample())
     assert len(env._envs) == 2
+
+
+def test_missing_metaworld_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "metaworld", None)  # makes `import metaworld` fail
+    monkeypatch.delitem(sys.modules, "sb3_trmrl.envs.metaworld")
+    with pytest.raises(ImportError, match=r"pip install 'sb3_trmrl\[metaworld\]'"):
+        importlib.import_module("sb3_trmrl.envs.metaworld")
