@@ -57,7 +57,7 @@ def tfixup_init_(extractor: TrMRLExtractor) -> None:
     weight = extractor.embedding.linear.weight  # (d_model, token_dim)
     nn.init.normal_(weight, mean=0.0, std=embedding_std(weight.shape[0], n_layers))
     scale = layer_scale(n_layers)
-    for layer in extractor.layers:
+    for layer in extractor.encoder_layers:
         attention = layer.attention
         nn.init.xavier_uniform_(attention.qkv.weight)
         attention.qkv.weight.mul_(scale * math.sqrt(2.0))
@@ -80,7 +80,7 @@ def standard_init_(extractor: TrMRLExtractor) -> None:
 
     :param extractor: the transformer to initialise
     """
-    for layer in extractor.layers:
+    for layer in extractor.encoder_layers:
         nn.init.xavier_uniform_(layer.attention.qkv.weight)
         nn.init.zeros_(layer.attention.qkv.bias)
         nn.init.zeros_(layer.attention.out.bias)

@@ -66,9 +66,7 @@ class TransitionLayout:
         """Index of the previous done flag ``done_{t-1}``."""
         return self.obs_dim + self.action_dim + 1
 
-    def write_token(
-        self, out: np.ndarray, obs: np.ndarray, action: np.ndarray | None, reward: float, done: float
-    ) -> None:
+    def write_token(self, out: np.ndarray, obs: np.ndarray, action: np.ndarray | None, reward: float, done: float) -> None:
         """
         Write one token into the row ``out`` (shape ``(D,)``) in place.
 

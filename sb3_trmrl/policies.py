@@ -136,7 +136,12 @@ class TrMRLPolicy(ActorCriticPolicy):
                     f"TrMRLPolicy sets {owned!r} itself; use the transformer arguments, value_function or init_std instead"
                 )
         sizes = dict(PRESETS[preset])
-        for name, value in (("d_model", d_model), ("n_heads", n_heads), ("n_layers", n_layers), ("dim_feedforward", dim_feedforward)):
+        for name, value in (
+            ("d_model", d_model),
+            ("n_heads", n_heads),
+            ("n_layers", n_layers),
+            ("dim_feedforward", dim_feedforward),
+        ):
             if value is not None:
                 sizes[name] = value
         self.preset, self.value_function, self.init_std = preset, value_function, float(init_std)
@@ -180,11 +185,12 @@ class TrMRLPolicy(ActorCriticPolicy):
     @th.no_grad()
     def _xavier_heads(self) -> None:
         """The paper's head init: Xavier-uniform weights, zero biases; action output gain ``output_weights_scale``."""
-        gains = [(module, 1.0) for module in self.mlp_extractor.modules() if isinstance(module, nn.Linear)]
+        gains: list[tuple[nn.Module, float]] = [(module, 1.0) for module in self.mlp_extractor.modules()]
         gains += [(self.action_net, self.output_weights_scale), (self.value_net, 1.0)]
         for linear, gain in gains:
-            nn.init.xavier_uniform_(linear.weight, gain=gain)
-            nn.init.zeros_(linear.bias)
+            if isinstance(linear, nn.Linear):
+                nn.init.xavier_uniform_(linear.weight, gain=gain)
+                nn.init.zeros_(linear.bias)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()

@@ -20,8 +20,8 @@ __all__ = [
     "CurrentTokenExtractor",
     "SinusoidalPositionalEncoding",
     "TFixupEncoderLayer",
-    "TransitionEmbedding",
     "TrMRLExtractor",
+    "TransitionEmbedding",
     "current_index",
 ]
 
@@ -62,6 +62,8 @@ class SinusoidalPositionalEncoding(nn.Module):
     :param d_model: embedding size d
     """
 
+    encoding: th.Tensor
+
     def __init__(self, n_positions: int, d_model: int) -> None:
         super().__init__()
         position = th.arange(n_positions, dtype=th.float32).unsqueeze(1)
@@ -85,6 +87,9 @@ class CausalSelfAttention(nn.Module):
     :param n_heads: number of heads (must divide d)
     """
 
+    qkv: nn.Linear
+    out: nn.Linear
+
     def __init__(self, d_model: int, n_heads: int) -> None:
         super().__init__()
         if d_model % n_heads != 0:
@@ -93,12 +98,24 @@ class CausalSelfAttention(nn.Module):
         self.qkv = nn.Linear(d_model, 3 * d_model)
         self.out = nn.Linear(d_model, d_model)
 
-    def forward(self, x: th.Tensor) -> th.Tensor:
+    def forward(self, x: th.Tensor, query_index: th.Tensor | None = None) -> th.Tensor:
+        """
+        :param x: ``(batch, length, d_model)``
+        :param query_index: if given, ``(batch,)`` positions: only these queries are computed (each attending
+            to the positions <= its own), and the output is ``(batch, 1, d_model)``
+        :return: ``(batch, length, d_model)``, or ``(batch, 1, d_model)`` with ``query_index``
+        """
         batch, length, d_model = x.shape
         # (batch, n_heads, length, d_head) each
         q, k, v = self.qkv(x).view(batch, length, 3, self.n_heads, d_model // self.n_heads).permute(2, 0, 3, 1, 4)
-        y = F.scaled_dot_product_attention(q, k, v, is_causal=True)
-        return self.out(y.transpose(1, 2).reshape(batch, length, d_model))
+        if query_index is None:
+            y = F.scaled_dot_product_attention(q, k, v, is_causal=True)
+        else:
+            rows = th.arange(batch, device=x.device)
+            q = q[rows, :, query_index].unsqueeze(2)  # (batch, n_heads, 1, d_head)
+            visible = th.arange(length, device=x.device) <= query_index.unsqueeze(1)  # (batch, length)
+            y = F.scaled_dot_product_attention(q, k, v, attn_mask=visible[:, None, None, :])
+        return self.out(y.transpose(1, 2).reshape(batch, y.shape[2], d_model))
 
 
 class TFixupEncoderLayer(nn.Module):
@@ -114,6 +131,10 @@ class TFixupEncoderLayer(nn.Module):
     :param layer_norm: None, ``"pre"`` or ``"post"``
     """
 
+    attention: CausalSelfAttention
+    linear1: nn.Linear
+    linear2: nn.Linear
+
     def __init__(self, d_model: int, n_heads: int, dim_feedforward: int, layer_norm: str | None = None) -> None:
         super().__init__()
         check_choice("layer_norm", layer_norm, LAYER_NORMS)
@@ -127,14 +148,20 @@ class TFixupEncoderLayer(nn.Module):
     def _feedforward(self, x: th.Tensor) -> th.Tensor:
         return self.linear2(F.relu(self.linear1(x)))
 
-    def forward(self, x: th.Tensor) -> th.Tensor:
+    def forward(self, x: th.Tensor, query_index: th.Tensor | None = None) -> th.Tensor:
+        """
+        :param x: ``(batch, length, d_model)``
+        :param query_index: if given, compute only the output at these ``(batch,)`` positions
+        :return: ``(batch, length, d_model)``, or ``(batch, 1, d_model)`` with ``query_index``
+        """
+        residual = x if query_index is None else x[th.arange(x.shape[0], device=x.device), query_index].unsqueeze(1)
         if self.layer_norm == "pre":
-            x = x + self.attention(self.norm1(x))
+            x = residual + self.attention(self.norm1(x), query_index)
             return x + self._feedforward(self.norm2(x))
+        x = residual + self.attention(x, query_index)
         if self.layer_norm == "post":
-            x = self.norm1(x + self.attention(x))
+            x = self.norm1(x)
             return self.norm2(x + self._feedforward(x))
-        x = x + self.attention(x)
         return x + self._feedforward(x)
 
 
@@ -173,21 +200,29 @@ class TrMRLExtractor(BaseFeaturesExtractor):
         layer_norm: str | None = None,
     ) -> None:
         n_transitions, token_dim = check_window_space(observation_space)
-        for name, value in (("d_model", d_model), ("n_heads", n_heads), ("n_layers", n_layers), ("dim_feedforward", dim_feedforward)):
+        for name, value in (
+            ("d_model", d_model),
+            ("n_heads", n_heads),
+            ("n_layers", n_layers),
+            ("dim_feedforward", dim_feedforward),
+        ):
             check_positive_int(name, value)
         check_choice("layer_norm", layer_norm, LAYER_NORMS)
         super().__init__(observation_space, features_dim=d_model)
-        self.embedding = TransitionEmbedding(token_dim, d_model)
+        self.embedding: TransitionEmbedding = TransitionEmbedding(token_dim, d_model)
         self.positions = SinusoidalPositionalEncoding(n_transitions, d_model)
-        self.layers = nn.ModuleList(
-            TFixupEncoderLayer(d_model, n_heads, dim_feedforward, layer_norm) for _ in range(n_layers)
-        )
+        self.layers = nn.ModuleList(TFixupEncoderLayer(d_model, n_heads, dim_feedforward, layer_norm) for _ in range(n_layers))
         # Pre-LN stacks end with a LayerNorm (as nn.TransformerEncoder(norm=...) does); the others don't.
         self.final_norm: nn.Module = nn.LayerNorm(d_model) if layer_norm == "pre" else nn.Identity()
         if tfixup:
             tfixup_init_(self)
         else:
             standard_init_(self)
+
+    @property
+    def encoder_layers(self) -> list[TFixupEncoderLayer]:
+        """The encoder layers, first to last."""
+        return [layer for layer in self.layers if isinstance(layer, TFixupEncoderLayer)]
 
     def encode(self, observations: dict[str, th.Tensor]) -> th.Tensor:
         """
@@ -200,9 +235,12 @@ class TrMRLExtractor(BaseFeaturesExtractor):
         return self.final_norm(x)
 
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
-        outputs = self.encode(observations)  # (batch, n_transitions, d_model)
-        index = current_index(observations[MASK_KEY])
-        return outputs[th.arange(outputs.shape[0], device=outputs.device), index]  # (batch, d_model)
+        # Same result as encode(...)[current index], but the last layer computes only the current token.
+        x = self.positions(self.embedding(observations[TRANSITIONS_KEY]))  # (batch, n_transitions, d_model)
+        for layer in self.layers[:-1]:
+            x = layer(x)
+        x = self.layers[-1](x, current_index(observations[MASK_KEY]))  # (batch, 1, d_model)
+        return self.final_norm(x.squeeze(1))
 
 
 class CurrentTokenExtractor(BaseFeaturesExtractor):

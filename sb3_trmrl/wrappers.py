@@ -25,7 +25,7 @@ class TrialWrapper(gym.Wrapper):
     The task is drawn at each (outer) reset from this wrapper's seeded generator (``split="test"`` draws from
     the fixed held-out tasks; ``task_index`` or ``reset(options={"task_index": k})`` picks the k-th one).
     Inner episodes end when the inner env terminates (e.g. an Ant fall) or truncates, or after
-    ``max_episode_steps``; they are reset here, without ending the gymnasium episode. As in the paper's
+    ``episode_length``; they are reset here, without ending the gymnasium episode. As in the paper's
     code, the trial's end is a termination by default (no value bootstrap).
 
     Every step's info carries ``task`` (JSON description), ``episode_in_trial`` (index of the inner episode
@@ -36,7 +36,7 @@ class TrialWrapper(gym.Wrapper):
 
     :param env: a meta-task env (see :class:`sb3_trmrl.envs.tasks.MetaTaskEnv`)
     :param episodes_per_trial: inner episodes per trial (K)
-    :param max_episode_steps: length of an inner episode (None: only the inner env decides)
+    :param episode_length: length of an inner episode (None: only the inner env decides)
     :param split: ``"train"`` or ``"test"`` task set
     :param task_index: always use this task of the split (for evaluation); None draws one per trial
     :param trial_end: ``"terminated"`` (paper: no bootstrap at a trial's end) or ``"truncated"``
@@ -46,7 +46,7 @@ class TrialWrapper(gym.Wrapper):
         self,
         env: gym.Env,
         episodes_per_trial: int = 2,
-        max_episode_steps: int | None = None,
+        episode_length: int | None = None,
         split: str = "train",
         task_index: int | None = None,
         trial_end: str = "terminated",
@@ -55,7 +55,7 @@ class TrialWrapper(gym.Wrapper):
         if not isinstance(env, MetaTaskEnv):
             raise TypeError(f"TrialWrapper needs an env with `task_sampler` and `set_task`, got {env!r}")
         self.episodes_per_trial = check_positive_int("episodes_per_trial", episodes_per_trial)
-        self.max_episode_steps = None if max_episode_steps is None else check_positive_int("max_episode_steps", max_episode_steps)
+        self.episode_length = None if episode_length is None else check_positive_int("episode_length", episode_length)
         check_choice("split", split, SPLITS)
         check_choice("trial_end", trial_end, TRIAL_ENDS)
         self.split, self.trial_end = split, trial_end
@@ -111,7 +111,7 @@ class TrialWrapper(gym.Wrapper):
         if "success" in info:
             self._current_success = self._current_success or bool(info["success"] >= 1.0)
         info["task"], info["episode_in_trial"] = self._task_description(), self._episode
-        horizon_hit = self.max_episode_steps is not None and self._step_in_episode >= self.max_episode_steps
+        horizon_hit = self.episode_length is not None and self._step_in_episode >= self.episode_length
         if not (terminated or truncated or horizon_hit):
             return obs, reward, False, False, info
 
@@ -146,7 +146,7 @@ class TransitionWindowWrapper(gym.Wrapper):
     episode k > 0 holds the last action and reward of episode k-1 with ``done = 1``.
 
     >>> from sb3_trmrl.envs.toy import PointGoalEnv
-    >>> env = TransitionWindowWrapper(TrialWrapper(PointGoalEnv(), max_episode_steps=20), n_transitions=4)
+    >>> env = TransitionWindowWrapper(TrialWrapper(PointGoalEnv(), episode_length=20), n_transitions=4)
     >>> obs, _ = env.reset(seed=0)
     >>> obs["transitions"].shape, obs["mask"].tolist()
     ((4, 6), [1.0, 0.0, 0.0, 0.0])
@@ -164,8 +164,7 @@ class TransitionWindowWrapper(gym.Wrapper):
         obs_space, action_space = env.observation_space, env.action_space
         if not isinstance(obs_space, spaces.Box) or not isinstance(action_space, spaces.Box):
             raise TypeError(
-                "TransitionWindowWrapper needs Box observation and action spaces, "
-                f"got {obs_space!r} and {action_space!r}"
+                f"TransitionWindowWrapper needs Box observation and action spaces, got {obs_space!r} and {action_space!r}"
             )
         self.layout = TransitionLayout(int(np.prod(obs_space.shape)), int(np.prod(action_space.shape)))
         self.observation_space = self.layout.observation_space(self.n_transitions)
@@ -223,7 +222,7 @@ class StateOnlyWrapper(gym.ObservationWrapper):
 def make_meta_env(
     env: gym.Env,
     episodes_per_trial: int,
-    max_episode_steps: int | None,
+    episode_length: int | None,
     n_transitions: int = 5,
     memory: str = "episode",
     split: str = "train",
@@ -235,7 +234,7 @@ def make_meta_env(
 
     :param env: the meta-task env
     :param episodes_per_trial: inner episodes per trial
-    :param max_episode_steps: length of an inner episode
+    :param episode_length: length of an inner episode
     :param n_transitions: window length N
     :param memory: ``"episode"`` or ``"trial"``
     :param split: ``"train"`` or ``"test"``
@@ -243,5 +242,5 @@ def make_meta_env(
     :param trial_end: ``"terminated"`` or ``"truncated"``
     :return: the wrapped env
     """
-    trial = TrialWrapper(env, episodes_per_trial, max_episode_steps, split, task_index, trial_end)
+    trial = TrialWrapper(env, episodes_per_trial, episode_length, split, task_index, trial_end)
     return TransitionWindowWrapper(trial, n_transitions, memory)

@@ -67,10 +67,20 @@ def test_point_goal_trial_structure():
     assert len(info["episode_returns"]) == 2
 
 
+def test_episode_length_and_episodes_per_trial_kwargs():
+    env = gym.make("TrMRL-PointGoal-v0", episode_length=3, episodes_per_trial=4)
+    env.reset(seed=0)
+    steps, terminated = 0, False
+    while not terminated:
+        *_, terminated, _, info = env.step(env.action_space.sample())
+        steps += 1
+    assert steps == 12 and len(info["episode_returns"]) == 4
+
+
 def test_same_seed_same_sequence_and_observations():
     a, tasks_a = _first_steps("TrMRL-PointGoal-v0", seed=5, n_steps=100)
     b, tasks_b = _first_steps("TrMRL-PointGoal-v0", seed=5, n_steps=100)
-    c, tasks_c = _first_steps("TrMRL-PointGoal-v0", seed=6, n_steps=100)
+    _, tasks_c = _first_steps("TrMRL-PointGoal-v0", seed=6, n_steps=100)
     np.testing.assert_array_equal(a, b)
     assert tasks_a == tasks_b and tasks_a != tasks_c
 

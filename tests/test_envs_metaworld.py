@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import json
 import sys
 
 import gymnasium as gym
@@ -12,7 +13,6 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import sb3_trmrl  # noqa: F401  (registers the TrMRL-* ids)
-from sb3_trmrl.envs import ENV_IDS, make_trial_env
 
 pytest.importorskip("metaworld")
 
@@ -22,9 +22,8 @@ pytestmark = pytest.mark.metaworld
 
 
 def _make_reach(**kwargs) -> gym.Env:
-    """TrMRL-ML1-Reach-v0 with overridden trial kwargs (gym.make would take ``max_episode_steps`` for its own TimeLimit)."""
-    env_class, registered = ENV_IDS["TrMRL-ML1-Reach-v0"]
-    return make_trial_env(env_class, **{**registered, **kwargs})
+    """TrMRL-ML1-Reach-v0 with overridden trial kwargs."""
+    return gym.make("TrMRL-ML1-Reach-v0", **kwargs)
 
 
 def _run_trial(env: gym.Env, seed: int) -> tuple[list[dict], bool]:
@@ -47,6 +46,7 @@ def test_ml1_reach_passes_checkers():
     assert obs["transitions"].shape == (5, 45) and obs["transitions"].dtype == np.float32
     assert obs["mask"].tolist() == [1.0, 0.0, 0.0, 0.0, 0.0]
     assert info["task"]["task_name"] == "reach-v3" and info["task"]["split"] == "train"
+    assert json.loads(json.dumps(info["task"])) == info["task"]
     env.close()
 
 
@@ -97,7 +97,7 @@ def test_ml1_goal_splits_are_disjoint_and_reproducible():
 
 def test_ml1_same_seed_same_observations_and_tasks():
     def rollout(seed: int) -> tuple[list[np.ndarray], list[list[float]]]:
-        env = _make_reach(max_episode_steps=5, episodes_per_trial=2)
+        env = _make_reach(episode_length=5, episodes_per_trial=2)
         env.action_space.seed(seed)
         observations, tasks = [], []
         obs, info = env.reset(seed=seed)
@@ -132,7 +132,7 @@ def test_ml1_task_index_picks_the_test_goal():
 
 
 def test_ml1_trial_of_ten_episodes():
-    env = _make_reach(max_episode_steps=5)
+    env = _make_reach(episode_length=5)
     infos, terminated = _run_trial(env, seed=0)
     assert len(infos) == 50 and terminated
     episode_in_trial = [info["episode_in_trial"] for info in infos]
@@ -146,7 +146,7 @@ def test_ml1_trial_of_ten_episodes():
 
 def test_ml1_full_length_inner_episode_is_reset_at_truncation():
     """MetaWorld raises when stepped after its 500-step truncation: the trial wrapper must reset it."""
-    env = _make_reach(episodes_per_trial=2, max_episode_steps=None)
+    env = _make_reach(episodes_per_trial=2, episode_length=None)
     infos, terminated = _run_trial(env, seed=0)
     assert terminated and len(infos) == 1000 and infos[499]["inner_reset"] and len(infos[-1]["episode_returns"]) == 2
 

@@ -161,7 +161,9 @@ def test_vec_normalize_transitions_only(tmp_path):
 
 @pytest.mark.parametrize("env_id", ["Pendulum-v1", "CartPole-v1"])
 def test_incompatible_observation_space(env_id):
-    with pytest.raises(TypeError, match=r"TrMRL expects a Dict observation space .*TrMRL-HalfCheetahVel-v0.*TransitionWindowWrapper"):
+    with pytest.raises(
+        TypeError, match=r"TrMRL expects a Dict observation space .*TrMRL-HalfCheetahVel-v0.*TransitionWindowWrapper"
+    ):
         PPO("TrMRLPolicy", env_id)
 
 
@@ -170,7 +172,7 @@ def test_bad_policy_kwargs():
         _model(preset="huge")
     with pytest.raises(ValueError, match="Unknown value_function 'both'"):
         _model(value_function="both")
-    with pytest.raises(ValueError, match="'log_std_init'.*init_std"):
+    with pytest.raises(ValueError, match=r"'log_std_init'.*init_std"):
         _model(log_std_init=0.0)
     with pytest.raises(ValueError, match="init_std must be > 0, got 0"):
         _model(init_std=0)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import StubTaskEnv
+
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout
 from sb3_trmrl.wrappers import StateOnlyWrapper, TransitionWindowWrapper, TrialWrapper, make_meta_env
 
@@ -24,7 +24,7 @@ def _rollout(env, n_steps, action=0.5):
 
 
 def test_window_layout_and_mask():
-    env = make_meta_env(StubTaskEnv(), episodes_per_trial=1, max_episode_steps=10, n_transitions=3)
+    env = make_meta_env(StubTaskEnv(), episodes_per_trial=1, episode_length=10, n_transitions=3)
     observations, _ = _rollout(env, 4, action=0.5)
     first = observations[0]
     assert first[TRANSITIONS_KEY].dtype == np.float32 and first[MASK_KEY].dtype == np.float32
@@ -47,14 +47,14 @@ def test_window_layout_and_mask():
 
 
 def test_observations_are_copies():
-    env = make_meta_env(StubTaskEnv(), episodes_per_trial=1, max_episode_steps=10, n_transitions=2)
+    env = make_meta_env(StubTaskEnv(), episodes_per_trial=1, episode_length=10, n_transitions=2)
     observations, _ = _rollout(env, 3)
     assert observations[0][TRANSITIONS_KEY][0, 0] == 0.0 and observations[1][TRANSITIONS_KEY][1, 0] == 1.0
 
 
 @pytest.mark.parametrize("memory", ["episode", "trial"])
 def test_inner_episode_boundary(memory):
-    env = make_meta_env(StubTaskEnv(), episodes_per_trial=2, max_episode_steps=3, n_transitions=5, memory=memory)
+    env = make_meta_env(StubTaskEnv(), episodes_per_trial=2, episode_length=3, n_transitions=5, memory=memory)
     observations, steps = _rollout(env, 10)
     assert len(steps) == 6  # 2 inner episodes of 3 steps form one gymnasium episode
     assert [info["episode_in_trial"] for *_, info in steps] == [0, 0, 1, 1, 1, 1]
@@ -76,7 +76,7 @@ def test_inner_episode_boundary(memory):
 
 def test_termination_mid_trial_starts_next_inner_episode():
     stub = StubTaskEnv(terminate_at=2)
-    env = make_meta_env(stub, episodes_per_trial=3, max_episode_steps=50)
+    env = make_meta_env(stub, episodes_per_trial=3, episode_length=50)
     _, steps = _rollout(env, 20)
     assert len(steps) == 6
     assert [s[3]["episode_in_trial"] for s in steps] == [0, 1, 1, 2, 2, 2]  # the returned observation's episode
@@ -86,7 +86,7 @@ def test_termination_mid_trial_starts_next_inner_episode():
 
 
 def test_success_reporting():
-    env = make_meta_env(StubTaskEnv(report_success=True), episodes_per_trial=2, max_episode_steps=3)
+    env = make_meta_env(StubTaskEnv(report_success=True), episodes_per_trial=2, episode_length=3)
     _, steps = _rollout(env, 10)
     info = steps[-1][3]
     assert info["episode_successes"] == [True, True] and info["is_success"] is True
@@ -94,7 +94,7 @@ def test_success_reporting():
 
 def test_task_per_trial_seeded_and_info():
     def tasks(seed):
-        env = make_meta_env(StubTaskEnv(), episodes_per_trial=1, max_episode_steps=2)
+        env = make_meta_env(StubTaskEnv(), episodes_per_trial=1, episode_length=2)
         out = [env.reset(seed=seed)[1]["task"]["value"]]
         for _ in range(4):
             out.append(env.reset()[1]["task"]["value"])
@@ -106,22 +106,22 @@ def test_task_per_trial_seeded_and_info():
 
 
 def test_test_split_and_task_index():
-    env = make_meta_env(StubTaskEnv(), episodes_per_trial=1, max_episode_steps=2, split="test", task_index=2)
+    env = make_meta_env(StubTaskEnv(), episodes_per_trial=1, episode_length=2, split="test", task_index=2)
     assert env.reset(seed=0)[1]["task"] == {"value": 0.625}
-    env = make_meta_env(StubTaskEnv(), episodes_per_trial=1, max_episode_steps=2, split="test")
+    env = make_meta_env(StubTaskEnv(), episodes_per_trial=1, episode_length=2, split="test")
     assert env.reset(options={"task_index": 1})[1]["task"] == {"value": 0.375}
     values = {env.reset()[1]["task"]["value"] for _ in range(50)}
     assert values <= {0.125, 0.375, 0.625, 0.875}
 
 
 def test_trial_end_truncated_option():
-    env = make_meta_env(StubTaskEnv(), episodes_per_trial=1, max_episode_steps=2, trial_end="truncated")
+    env = make_meta_env(StubTaskEnv(), episodes_per_trial=1, episode_length=2, trial_end="truncated")
     _, steps = _rollout(env, 5)
     assert steps[-1][1:3] == (False, True)
 
 
 def test_state_only_wrapper():
-    env = StateOnlyWrapper(make_meta_env(StubTaskEnv(), episodes_per_trial=1, max_episode_steps=5, n_transitions=2))
+    env = StateOnlyWrapper(make_meta_env(StubTaskEnv(), episodes_per_trial=1, episode_length=5, n_transitions=2))
     obs, _ = env.reset(seed=0)
     assert env.observation_space.shape == (2,)
     for step in range(1, 4):
@@ -142,7 +142,7 @@ def test_state_only_wrapper():
     ],
 )
 def test_bad_arguments(kwargs, message):
-    arguments = {"episodes_per_trial": 1, "max_episode_steps": 2, **kwargs}
+    arguments = {"episodes_per_trial": 1, "episode_length": 2, **kwargs}
     with pytest.raises(ValueError, match=message):
         make_meta_env(StubTaskEnv(), **arguments)
 

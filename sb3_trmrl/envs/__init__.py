@@ -12,12 +12,12 @@ from sb3_trmrl.wrappers import MEMORY_MODES, TRIAL_ENDS, TransitionWindowWrapper
 
 __all__ = ["ENV_IDS", "make_trial_env", "register_envs"]
 
-_MUJOCO = {"episodes_per_trial": 2, "max_episode_steps": 200}
-_METAWORLD = {"episodes_per_trial": 10, "max_episode_steps": 500}
+_MUJOCO = {"episodes_per_trial": 2, "episode_length": 200}
+_METAWORLD = {"episodes_per_trial": 10, "episode_length": 500}
 
 #: env id -> (meta-task env class path, registration kwargs)
 ENV_IDS: dict[str, tuple[str, dict[str, Any]]] = {
-    "TrMRL-PointGoal-v0": ("sb3_trmrl.envs.toy:PointGoalEnv", {"episodes_per_trial": 2, "max_episode_steps": 20}),
+    "TrMRL-PointGoal-v0": ("sb3_trmrl.envs.toy:PointGoalEnv", {"episodes_per_trial": 2, "episode_length": 20}),
     "TrMRL-HalfCheetahVel-v0": ("sb3_trmrl.envs.mujoco:HalfCheetahVelEnv", _MUJOCO),
     "TrMRL-HalfCheetahDir-v0": ("sb3_trmrl.envs.mujoco:HalfCheetahDirEnv", _MUJOCO),
     "TrMRL-AntDir-v0": ("sb3_trmrl.envs.mujoco:AntDirEnv", _MUJOCO),
@@ -34,7 +34,7 @@ def make_trial_env(
     n_transitions: int = 5,
     memory: str = "episode",
     episodes_per_trial: int = 2,
-    max_episode_steps: int | None = 200,
+    episode_length: int | None = 200,
     split: str = "train",
     task_index: int | None = None,
     trial_end: str = "terminated",
@@ -45,7 +45,7 @@ def make_trial_env(
 
     This is the entry point of every ``TrMRL-*`` id; ``gym.make(id, **kwargs)`` forwards its kwargs here.
 
-    >>> env = make_trial_env("sb3_trmrl.envs.toy:PointGoalEnv", n_transitions=3, max_episode_steps=20)
+    >>> env = make_trial_env("sb3_trmrl.envs.toy:PointGoalEnv", n_transitions=3, episode_length=20)
     >>> env.observation_space["transitions"].shape
     (3, 6)
 
@@ -53,7 +53,7 @@ def make_trial_env(
     :param n_transitions: window length N (paper: 5)
     :param memory: ``"episode"`` (window cleared at each inner episode, the paper's code) or ``"trial"``
     :param episodes_per_trial: inner episodes per trial K (paper: 2 MuJoCo, 10 MetaWorld)
-    :param max_episode_steps: inner episode length (paper: 200 MuJoCo, 500 MetaWorld)
+    :param episode_length: inner episode length (paper: 200 MuJoCo, 500 MetaWorld)
     :param split: ``"train"`` or ``"test"`` (fixed held-out tasks)
     :param task_index: use the k-th task of the split in every trial (evaluation), or None to draw one per trial
     :param trial_end: ``"terminated"`` (paper: the trial's end is not bootstrapped) or ``"truncated"``
@@ -66,8 +66,8 @@ def make_trial_env(
     check_choice("memory", memory, MEMORY_MODES)
     check_choice("split", split, SPLITS)
     check_choice("trial_end", trial_end, TRIAL_ENDS)
-    env = load_env_creator(env_class)(**env_kwargs)
-    return make_meta_env(env, episodes_per_trial, max_episode_steps, n_transitions, memory, split, task_index, trial_end)
+    env: gym.Env = load_env_creator(env_class)(**env_kwargs)  # type: ignore[assignment]
+    return make_meta_env(env, episodes_per_trial, episode_length, n_transitions, memory, split, task_index, trial_end)
 
 
 def register_envs() -> None:

@@ -15,9 +15,7 @@ try:
     from gymnasium.envs.mujoco.ant_v5 import AntEnv
     from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
 except ImportError as error:  # pragma: no cover - depends on the installed extras
-    raise ImportError(
-        "The TrMRL MuJoCo envs need MuJoCo: pip install 'sb3_trmrl[mujoco]' (mujoco==3.3.0)"
-    ) from error
+    raise ImportError("The TrMRL MuJoCo envs need MuJoCo: pip install 'sb3_trmrl[mujoco]' (mujoco==3.3.0)") from error
 
 from sb3_trmrl.envs.tasks import ContinuousTaskSampler, DiscreteTaskSampler, check_choice
 
@@ -52,7 +50,7 @@ class HalfCheetahVelEnv(HalfCheetahEnv):
         """:param task: goal velocity v*"""
         self._goal_velocity = float(task)
 
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:  # type: ignore[override]
         obs, _, terminated, truncated, info = super().step(action)
         reward = -abs(info["x_velocity"] - self._goal_velocity) + info["reward_ctrl"]
         return obs, float(reward), terminated, truncated, info
@@ -75,7 +73,7 @@ class HalfCheetahDirEnv(HalfCheetahEnv):
         """:param task: direction ±1"""
         self._direction = float(task)
 
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:  # type: ignore[override]
         obs, _, terminated, truncated, info = super().step(action)
         reward = self._direction * info["x_velocity"] + info["reward_ctrl"]
         return obs, float(reward), terminated, truncated, info
@@ -111,7 +109,7 @@ class AntDirEnv(AntEnv):
         else:
             self._target = np.array([float(task), 0.0])
 
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:  # type: ignore[override]
         obs, _, terminated, truncated, info = super().step(action)
         forward = self._target[0] * info["x_velocity"] + self._target[1] * info["y_velocity"]
         reward = forward + info["reward_ctrl"] + info["reward_contact"] + info["reward_survive"]

@@ -31,7 +31,9 @@ class PointGoalEnv(gym.Env):
 
     metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
 
-    def __init__(self, radius: float = 1.0, max_step: float = 0.1, n_test_tasks: int = 20, render_mode: str | None = None) -> None:
+    def __init__(
+        self, radius: float = 1.0, max_step: float = 0.1, n_test_tasks: int = 20, render_mode: str | None = None
+    ) -> None:
         super().__init__()
         if radius <= 0 or max_step <= 0:
             raise ValueError(f"radius and max_step must be > 0, got {radius!r} and {max_step!r}")
@@ -64,7 +66,11 @@ class PointGoalEnv(gym.Env):
 
 
 def memoryless_return_bound(
-    radius: float = 1.0, max_step: float = 0.1, max_episode_steps: int = 20, episodes_per_trial: int = 2, resolution: float = 0.005
+    radius: float = 1.0,
+    max_step: float = 0.1,
+    episode_length: int = 20,
+    episodes_per_trial: int = 2,
+    resolution: float = 0.005,
 ) -> float:
     """
     Upper bound on the expected trial return of any policy that sees only the position (train distribution).
@@ -73,9 +79,8 @@ def memoryless_return_bound(
     f(p_t) = -E_θ‖p_t - g(θ)‖, and p_t lies within distance ``t * max_step * √2`` of the origin. The bound is
     Σ_t max over that disc of f, maximised on a grid and raised by the grid's worst-case error (f is 1-Lipschitz).
 
-    >>> bound = memoryless_return_bound()
-    >>> -30.0 < bound < -20.0
-    True
+    >>> round(memoryless_return_bound(), 1)  # a policy that reads its rewards can reach about -10
+    -29.3
 
     :return: the bound on the sum of rewards over one trial
     """
@@ -90,7 +95,7 @@ def memoryless_return_bound(
     norms = np.linalg.norm(grid, axis=1)
     slack = resolution / np.sqrt(2.0)  # farthest any point is from its grid cell's nearest corner
     per_episode = 0.0
-    for t in range(1, max_episode_steps + 1):
+    for t in range(1, episode_length + 1):
         reachable = norms <= t * max_step * np.sqrt(2.0) + slack
         per_episode += float(expected[reachable].max()) + slack
-    return episodes_per_trial * per_episode
+    return float(episodes_per_trial * per_episode)
