@@ -6,7 +6,7 @@ from sb3_trmrl.envs import ENV_IDS, make_trial_env, register_envs
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout
 from sb3_trmrl.policies import PRESETS, TrMRLPolicy, register_policy_alias
 from sb3_trmrl.torch_layers import TrMRLExtractor
-from sb3_trmrl.wrappers import StateOnlyWrapper, TransitionWindowWrapper, TrialWrapper
+from sb3_trmrl.wrappers import CurrentTokenWrapper, TransitionWindowWrapper, TrialWrapper
 
 with open(os.path.join(os.path.dirname(__file__), "version.txt")) as file_handler:
     __version__ = file_handler.read().strip()
@@ -19,7 +19,7 @@ __all__ = [
     "MASK_KEY",
     "PRESETS",
     "TRANSITIONS_KEY",
-    "StateOnlyWrapper",
+    "CurrentTokenWrapper",
     "TrMRLExtractor",
     "TrMRLPolicy",
     "TransitionLayout",

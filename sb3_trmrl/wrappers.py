@@ -12,7 +12,7 @@ from gymnasium.utils import seeding
 from sb3_trmrl.envs.tasks import SPLITS, MetaTaskEnv, check_choice, check_positive_int
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout
 
-__all__ = ["MEMORY_MODES", "TRIAL_ENDS", "StateOnlyWrapper", "TransitionWindowWrapper", "TrialWrapper", "make_meta_env"]
+__all__ = ["MEMORY_MODES", "TRIAL_ENDS", "CurrentTokenWrapper", "TransitionWindowWrapper", "TrialWrapper", "make_meta_env"]
 
 MEMORY_MODES = ("episode", "trial")
 TRIAL_ENDS = ("terminated", "truncated")
@@ -202,21 +202,31 @@ class TransitionWindowWrapper(gym.Wrapper):
         return self._push(obs, action, float(reward), 0.0), reward, terminated, truncated, info
 
 
-class StateOnlyWrapper(gym.ObservationWrapper):
+class CurrentTokenWrapper(gym.ObservationWrapper):
     """
-    Reduce a window observation to the current state ``s_t`` (a memoryless baseline's input).
+    Reduce a window observation to its current token, a flat Box for the baselines.
+
+    ``state_only=True`` keeps only ``s_t`` (a memoryless MLP's input); ``state_only=False`` keeps the whole token
+    ``[s_t, a_{t-1}, r_{t-1}, done_{t-1}]`` (RL²'s input: use ``n_transitions=1, memory="trial"`` and a recurrent policy).
+
+    >>> import gymnasium as gym, sb3_trmrl
+    >>> CurrentTokenWrapper(gym.make("TrMRL-PointGoal-v0"), state_only=True).observation_space.shape
+    (2,)
 
     :param env: an env whose stack contains a :class:`TransitionWindowWrapper`
+    :param state_only: keep only the state part of the token
     """
 
-    def __init__(self, env: gym.Env) -> None:
+    def __init__(self, env: gym.Env, state_only: bool = False) -> None:
         super().__init__(env)
         self.layout: TransitionLayout = env.get_wrapper_attr("layout")
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.layout.obs_dim,), dtype=np.float32)
+        self._part = self.layout.state if state_only else slice(0, self.layout.token_dim)
+        size = self.layout.obs_dim if state_only else self.layout.token_dim
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
 
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         current = int(observation[MASK_KEY].sum()) - 1
-        return observation[TRANSITIONS_KEY][current, self.layout.state].copy()
+        return observation[TRANSITIONS_KEY][current, self._part].copy()
 
 
 def make_meta_env(

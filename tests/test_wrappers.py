@@ -7,7 +7,7 @@ import pytest
 from conftest import StubTaskEnv
 
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout
-from sb3_trmrl.wrappers import StateOnlyWrapper, TransitionWindowWrapper, TrialWrapper, make_meta_env
+from sb3_trmrl.wrappers import CurrentTokenWrapper, TransitionWindowWrapper, TrialWrapper, make_meta_env
 
 LAYOUT = TransitionLayout(obs_dim=2, action_dim=1)
 
@@ -120,13 +120,17 @@ def test_trial_end_truncated_option():
     assert steps[-1][1:3] == (False, True)
 
 
-def test_state_only_wrapper():
-    env = StateOnlyWrapper(make_meta_env(StubTaskEnv(), episodes_per_trial=1, episode_length=5, n_transitions=2))
+@pytest.mark.parametrize("state_only", [True, False])
+def test_current_token_wrapper(state_only):
+    window_env = make_meta_env(StubTaskEnv(), episodes_per_trial=1, episode_length=5, n_transitions=2)
+    env = CurrentTokenWrapper(window_env, state_only=state_only)
     obs, _ = env.reset(seed=0)
-    assert env.observation_space.shape == (2,)
+    assert env.observation_space.shape == ((2,) if state_only else (5,)) and obs.shape == env.observation_space.shape
     for step in range(1, 4):
-        obs, *_ = env.step(np.zeros(1, dtype=np.float32))
+        obs, *_ = env.step(np.full(1, 0.5, dtype=np.float32))
         assert obs[0] == step
+        if not state_only:
+            assert obs[LAYOUT.action][0] == 0.5 and obs[LAYOUT.reward] == 10.0 * step
 
 
 @pytest.mark.parametrize(
