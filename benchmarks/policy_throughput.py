@@ -33,8 +33,8 @@ ENV_ID = "TrMRL-HalfCheetahVel-v0"
 #: identical PPO settings for every method (2048 env steps per iteration)
 SETTINGS: dict[str, Any] = {"n_steps": 256, "batch_size": 256, "n_epochs": 10, "learning_rate": 3e-5, "gamma": 0.9}
 N_ENVS = 8
-#: RecurrentPPO at settings that suit it (shorter rollouts, small minibatches)
-RECURRENT_FAVOURABLE: dict[str, Any] = {**SETTINGS, "batch_size": 64}
+#: RecurrentPPO at settings that suit it: one minibatch per epoch (its per-minibatch cost is a Python loop over time)
+RECURRENT_FAVOURABLE: dict[str, Any] = {**SETTINGS, "batch_size": 2048}
 
 
 class PhaseTimer(BaseCallback):

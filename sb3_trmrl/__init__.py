@@ -3,6 +3,7 @@
 import os
 
 from sb3_trmrl.envs import ENV_IDS, make_trial_env, register_envs
+from sb3_trmrl.evaluation import MetaEvalCallback, MetaEvalResult, evaluate_meta
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout
 from sb3_trmrl.policies import PRESETS, TrMRLPolicy, register_policy_alias
 from sb3_trmrl.torch_layers import TrMRLExtractor
@@ -20,11 +21,14 @@ __all__ = [
     "PRESETS",
     "TRANSITIONS_KEY",
     "CurrentTokenWrapper",
+    "MetaEvalCallback",
+    "MetaEvalResult",
     "TrMRLExtractor",
     "TrMRLPolicy",
     "TransitionLayout",
     "TransitionWindowWrapper",
     "TrialWrapper",
     "__version__",
+    "evaluate_meta",
     "make_trial_env",
 ]

@@ -1,0 +1,222 @@
+"""Command line: ``python -m sb3_trmrl`` / ``sb3-trmrl`` with ``train``, ``evaluate``, ``plot`` and ``main``."""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["main"]
+
+#: the main job's task and budget: see the README ("Quick start")
+MAIN_ENV_ID = "TrMRL-PointGoal-v0"
+
+
+def _key_values(pairs: list[str] | None) -> dict[str, Any]:
+    """``key:value`` pairs; values are Python literals (``split:'test'``, ``velocity_range:(3,4)``)."""
+    result: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition(":")
+        if not sep:
+            raise SystemExit(f"Expected key:value, got {pair!r}")
+        try:
+            result[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            result[key] = value
+    return result
+
+
+def _load_model(path: str, device: str) -> Any:
+    from sb3_trmrl.training import ALGOS
+
+    errors = []
+    for algo in ALGOS.values():
+        try:
+            return algo.load(path, device=device)
+        except (ValueError, KeyError, TypeError) as error:  # wrong algorithm class for this zip
+            errors.append(f"{algo.__name__}: {error}")
+    raise SystemExit(f"Could not load {path!r}: " + "; ".join(errors))
+
+
+def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
+    from sb3_trmrl.evaluation import evaluate_meta
+    from sb3_trmrl.training import Run
+
+    model_path = Path(args.model)
+    if not model_path.exists():
+        raise SystemExit(f"No model at {str(model_path)!r}")
+    folder = model_path.parent
+    stats = Path(args.vecnormalize) if args.vecnormalize else folder / "vecnormalize.pkl"
+    wrapper_class = None
+    config = folder / "config.yml"
+    if config.exists():  # a run folder: evaluate through the same observation wrapper
+        import yaml
+
+        with open(config) as file:
+            saved = yaml.safe_load(file)
+        wrapper_class = Run(saved["env_id"], saved["method"], saved["algo"], saved["hyperparams"], 0, folder).wrapper_class()
+    model = _load_model(str(model_path), args.device)
+    start = time.perf_counter()
+    result = evaluate_meta(
+        model,
+        args.env_id,
+        n_tasks=args.n_tasks,
+        n_episodes=args.n_episodes,
+        split=args.split,
+        deterministic=not args.stochastic,
+        seed=args.seed,
+        env_kwargs=_key_values(args.env_kwargs),
+        normalization=str(stats) if stats.exists() else None,
+        record_features=args.features,
+        wrapper_class=wrapper_class,
+    )
+    print(result.table())
+    print(f"({time.perf_counter() - start:.1f} s)")
+    output = Path(args.output) if args.output else folder / "meta_test.json"
+    with open(output, "w") as file:
+        json.dump(result.to_dict(), file, indent=2)
+    print(f"Wrote {output}")
+    if args.features and result.features is not None and result.feature_tasks is not None:
+        np.savez_compressed(
+            output.with_name(output.stem + "_features.npz"), features=result.features, feature_tasks=result.feature_tasks
+        )
+    return result.to_dict()
+
+
+def _train(args: argparse.Namespace) -> Path:
+    from sb3_trmrl.training import train
+
+    start = time.perf_counter()
+    _, run = train(
+        args.env_id,
+        method=args.method,
+        conf_file=args.conf_file,
+        seed=args.seed,
+        n_timesteps=args.timesteps,
+        log_folder=args.log_folder,
+        save_freq=args.save_freq,
+        resume=args.resume,
+        progress_bar=not args.no_progress,
+        device=args.device,
+        verbose=args.verbose,
+        overrides=_key_values(args.params),
+        meta_eval_freq=args.eval_freq,
+        meta_eval_tasks=args.eval_tasks,
+        meta_eval_episodes=args.eval_episodes,
+    )
+    print(f"Trained in {time.perf_counter() - start:.0f} s; run folder: {run.folder}")
+    return run.folder
+
+
+def _plot(args: argparse.Namespace) -> None:
+    from sb3_trmrl.plots import plot_run
+
+    for path in plot_run(args.run):
+        print(f"Wrote {path}")
+
+
+def _main_job(args: argparse.Namespace) -> None:
+    """Train TrMRL on the default task, meta-evaluate it on held-out tasks, write the plots."""
+    print(f"sb3_trmrl main job: train TrMRL on {args.env_id}, meta-evaluate on 20 held-out tasks x 6 episodes, plot.")
+    train_args = argparse.Namespace(
+        env_id=args.env_id,
+        method="trmrl",
+        conf_file=None,
+        seed=args.seed,
+        timesteps=args.timesteps,
+        log_folder=args.log_folder,
+        save_freq=50_000,
+        resume=False,
+        no_progress=False,
+        device=args.device,
+        verbose=0,
+        params=None,
+        eval_freq=args.eval_freq,
+        eval_tasks=5,
+        eval_episodes=2,
+    )
+    folder = _train(train_args)
+    eval_args = argparse.Namespace(
+        model=str(folder / "model.zip"),
+        env_id=args.env_id,
+        n_tasks=20,
+        n_episodes=6,
+        split="test",
+        stochastic=False,
+        seed=0,
+        env_kwargs=None,
+        vecnormalize=None,
+        output=None,
+        features=True,
+        device=args.device,
+    )
+    _evaluate(eval_args)
+    _plot(argparse.Namespace(run=str(folder)))
+
+
+def _parser() -> argparse.ArgumentParser:
+    from sb3_trmrl.training import METHODS
+
+    parser = argparse.ArgumentParser(prog="sb3-trmrl", description="TrMRL meta-RL on Stable-Baselines3")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    train = commands.add_parser("train", help="train from a zoo config (checkpoints, TensorBoard, resume)")
+    train.add_argument("env_id")
+    train.add_argument("--method", default="trmrl", choices=sorted(METHODS), help="picks the algorithm and config file")
+    train.add_argument("--conf-file", default=None, help="RL-Zoo yaml file (default: the method's file in zoo_configs/)")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--timesteps", type=int, default=None, help="total env steps (default: the config's n_timesteps)")
+    train.add_argument("--log-folder", default="logs")
+    train.add_argument("--save-freq", type=int, default=50_000, help="checkpoint every N env steps")
+    train.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
+    train.add_argument("--eval-freq", type=int, default=0, help="meta-evaluate every N env steps (0: never)")
+    train.add_argument("--eval-tasks", type=int, default=5)
+    train.add_argument("--eval-episodes", type=int, default=2)
+    train.add_argument("--params", nargs="*", help="override config entries, key:value")
+    train.add_argument("--no-progress", action="store_true")
+    train.add_argument("--device", default="auto")
+    train.add_argument("--verbose", type=int, default=1)
+    train.set_defaults(handler=_train)
+
+    evaluate = commands.add_parser("evaluate", help="meta-test a model on held-out tasks (table + JSON)")
+    evaluate.add_argument("model", help="a model .zip (its folder's vecnormalize.pkl is used if present)")
+    evaluate.add_argument("env_id")
+    evaluate.add_argument("--n-tasks", type=int, default=20)
+    evaluate.add_argument("--n-episodes", type=int, default=6)
+    evaluate.add_argument("--split", default="test", choices=["train", "test"])
+    evaluate.add_argument("--seed", type=int, default=0)
+    evaluate.add_argument("--stochastic", action="store_true", help="sample actions (default: mean action)")
+    evaluate.add_argument("--env-kwargs", nargs="*", help="key:value, e.g. velocity_range:(3,4) for the OOD test")
+    evaluate.add_argument("--vecnormalize", default=None, help="VecNormalize stats (.pkl)")
+    evaluate.add_argument("--output", default=None, help="JSON path (default: meta_test.json beside the model)")
+    evaluate.add_argument("--features", action="store_true", help="also save the working-memory features (for the PCA plot)")
+    evaluate.add_argument("--device", default="auto")
+    evaluate.set_defaults(handler=_evaluate)
+
+    plot = commands.add_parser("plot", help="PNG plots of a run folder")
+    plot.add_argument("run", help="run folder (logs/<method>/<env_id>_<seed>)")
+    plot.set_defaults(handler=_plot)
+
+    job = commands.add_parser("main", help="the README's main job: train + meta-evaluate + plot on the default task")
+    job.add_argument("--env-id", default=MAIN_ENV_ID)
+    job.add_argument("--timesteps", type=int, default=None)
+    job.add_argument("--seed", type=int, default=0)
+    job.add_argument("--log-folder", default="logs")
+    job.add_argument("--eval-freq", type=int, default=50_000)
+    job.add_argument("--device", default="auto")
+    job.set_defaults(handler=_main_job)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of ``sb3-trmrl`` and ``python -m sb3_trmrl``."""
+    import sb3_trmrl  # noqa: F401  (registers the env ids and the policy alias)
+
+    args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
+    args.handler(args)

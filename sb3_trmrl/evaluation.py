@@ -1,0 +1,349 @@
+"""The paper's meta-test protocol (held-out tasks × sequential episodes, frozen parameters) and its callback."""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.preprocessing import preprocess_obs
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize, unwrap_vec_normalize
+
+from sb3_trmrl.envs.tasks import SPLITS, check_choice, check_positive_int
+
+__all__ = ["MetaEvalCallback", "MetaEvalResult", "evaluate_meta", "make_eval_vec_env"]
+
+
+@dataclass
+class MetaEvalResult:
+    """
+    Outcome of :func:`evaluate_meta`. Means and standard deviations are over tasks, per episode index.
+
+    :param env_id: the evaluated env id
+    :param split: task split
+    :param n_tasks: number of tasks (one trial each)
+    :param n_episodes: sequential episodes per trial
+    :param returns_per_episode: mean return of the k-th episode of a trial
+    :param returns_std_per_episode: its standard deviation over tasks
+    :param success_per_episode: success rate of the k-th episode (None when the env reports no success)
+    :param success_std_per_episode: its standard deviation over tasks
+    :param reward_per_step: mean reward at each timestep of a trial (the online-adaptation curve; NaN where
+        no task's trial lasted that long)
+    :param per_task: for each task, its description, per-episode returns and successes
+    :param features: optional current-token transformer outputs, ``(n_records, d_model)`` (for the PCA plot)
+    :param feature_tasks: the task index of each row of ``features``
+    """
+
+    env_id: str
+    split: str
+    n_tasks: int
+    n_episodes: int
+    returns_per_episode: list[float]
+    returns_std_per_episode: list[float]
+    success_per_episode: list[float] | None
+    success_std_per_episode: list[float] | None
+    reward_per_step: list[float]
+    per_task: list[dict[str, Any]]
+    features: np.ndarray | None = field(default=None, repr=False)
+    feature_tasks: np.ndarray | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (without the features)."""
+        data = asdict(self)
+        data.pop("features")
+        data.pop("feature_tasks")
+        data["reward_per_step"] = [None if np.isnan(value) else value for value in self.reward_per_step]
+        return data
+
+    def table(self) -> str:
+        """A per-episode-index table as text."""
+        lines = [
+            f"{self.env_id} ({self.split} split): {self.n_tasks} tasks x {self.n_episodes} episodes",
+            "episode  return (mean ± std)  success",
+        ]
+        for k, (mean, std) in enumerate(zip(self.returns_per_episode, self.returns_std_per_episode, strict=True)):
+            success = "" if self.success_per_episode is None else f"{self.success_per_episode[k]:.2f}"
+            lines.append(f"{k + 1:>7}  {mean:>10.2f} ± {std:<8.2f}  {success}")
+        return "\n".join(lines)
+
+
+def _check_env_id(env_id: str) -> None:
+    if env_id not in gym.registry:
+        trmrl_ids = sorted(name for name in gym.registry if name.startswith("TrMRL-"))
+        raise ValueError(f"Unknown env id {env_id!r}; the registered TrMRL ids are {trmrl_ids!r}")
+
+
+def make_eval_vec_env(
+    env_id: str,
+    n_tasks: int,
+    n_episodes: int,
+    split: str = "test",
+    env_kwargs: dict[str, Any] | None = None,
+    wrapper_class: Callable[[gym.Env], gym.Env] | None = None,
+) -> DummyVecEnv:
+    """
+    One env per held-out task (env k always plays task k), each trial ``n_episodes`` long.
+
+    :param env_id: a ``TrMRL-*`` id
+    :param n_tasks: number of tasks
+    :param n_episodes: episodes per trial
+    :param split: task split
+    :param env_kwargs: extra kwargs for ``gym.make`` (e.g. ``velocity_range=(3, 4)`` for OOD)
+    :param wrapper_class: wrapper applied to each env (a baseline's observation wrapper), or None
+    :return: the vectorised envs
+    """
+    _check_env_id(env_id)
+    check_positive_int("n_tasks", n_tasks)
+    check_positive_int("n_episodes", n_episodes)
+    check_choice("split", split, SPLITS)
+    kwargs = dict(env_kwargs or {})
+    for owned in ("split", "task_index", "episodes_per_trial"):
+        if owned in kwargs:
+            raise ValueError(f"evaluate_meta sets {owned!r} itself; got env_kwargs[{owned!r}]={kwargs[owned]!r}")
+
+    def make(task_index: int) -> Callable[[], gym.Env]:
+        def factory() -> gym.Env:
+            env = gym.make(env_id, split=split, task_index=task_index, episodes_per_trial=n_episodes, **kwargs)
+            return env if wrapper_class is None else wrapper_class(env)
+
+        return factory
+
+    return DummyVecEnv([make(k) for k in range(n_tasks)])
+
+
+def evaluate_meta(
+    model: BaseAlgorithm,
+    env_id: str,
+    n_tasks: int = 20,
+    n_episodes: int = 6,
+    split: str = "test",
+    deterministic: bool = True,
+    seed: int = 0,
+    env_kwargs: dict[str, Any] | None = None,
+    normalization: VecNormalize | str | None = None,
+    record_features: bool = False,
+    wrapper_class: Callable[[gym.Env], gym.Env] | None = None,
+) -> MetaEvalResult:
+    """
+    The paper's meta-test protocol: for each of ``n_tasks`` held-out tasks, one trial of ``n_episodes``
+    sequential episodes with frozen parameters (reference §5: 20 tasks × 6 episodes, deterministic).
+
+    Tasks run side by side in one ``DummyVecEnv`` (env k plays the k-th held-out task), so the policy sees
+    one batch per step. Same seed → same numbers.
+
+    :param model: a trained SB3 model (TrMRLPolicy or a baseline whose observation space matches the env)
+    :param env_id: a ``TrMRL-*`` id
+    :param n_tasks: number of held-out tasks
+    :param n_episodes: sequential episodes per task
+    :param split: ``"test"`` (held-out tasks) or ``"train"``
+    :param deterministic: use the mean action
+    :param seed: seed of the envs (task k gets ``seed + k``)
+    :param env_kwargs: extra env kwargs, e.g. ``{"velocity_range": (3, 4)}`` for HalfCheetahVel's OOD test
+    :param normalization: the training ``VecNormalize`` (or a path to its saved stats), if the model used one
+    :param record_features: also return the policy's current-token features (for the working-memory PCA)
+    :param wrapper_class: the observation wrapper the model was trained with (baselines), or None
+    :return: the per-episode and per-step results
+    """
+    tasks_env = make_eval_vec_env(env_id, n_tasks, n_episodes, split, env_kwargs, wrapper_class)
+    vec_env: VecEnv = tasks_env
+    if normalization is not None:
+        vec_env = _frozen_normalization(normalization, vec_env)
+    if vec_env.observation_space != model.observation_space:
+        raise ValueError(
+            f"The model's observation space {model.observation_space!r} does not match {env_id!r} with "
+            f"env_kwargs={env_kwargs!r}: {vec_env.observation_space!r}. Evaluate with the env (and kwargs) it was trained on."
+        )
+    vec_env.seed(seed)
+    obs = vec_env.reset()
+    active = np.ones(n_tasks, dtype=bool)
+    step_rewards: list[np.ndarray] = []
+    final_infos: list[dict[str, Any]] = [{} for _ in range(n_tasks)]
+    task_descriptions = [info["task"] for info in tasks_env.reset_infos]
+    features, feature_tasks = [], []
+    state, episode_start = None, np.ones(n_tasks, dtype=bool)
+    while active.any():
+        if record_features:
+            features.append(_current_features(model, obs)[active])
+            feature_tasks.append(np.flatnonzero(active))
+        actions, state = model.predict(
+            obs,  # type: ignore[arg-type]
+            state=state,
+            episode_start=episode_start,
+            deterministic=deterministic,
+        )
+        obs, rewards, dones, infos = vec_env.step(actions)
+        episode_start = dones
+        step_rewards.append(np.where(active, rewards, np.nan))  # raw rewards: a frozen VecNormalize leaves them
+        for k in np.flatnonzero(active & dones):
+            final_infos[k] = infos[k]
+            active[k] = False
+    vec_env.close()
+    return _summarise(
+        env_id, split, n_episodes, task_descriptions, final_infos, np.stack(step_rewards), features, feature_tasks
+    )
+
+
+def _frozen_normalization(normalization: VecNormalize | str, vec_env: VecEnv) -> VecNormalize:
+    if isinstance(normalization, str | os.PathLike):
+        frozen = VecNormalize.load(str(normalization), vec_env)
+    else:
+        frozen = VecNormalize(
+            vec_env,
+            norm_obs=normalization.norm_obs,
+            norm_obs_keys=normalization.norm_obs_keys,
+            clip_obs=normalization.clip_obs,
+        )
+        frozen.obs_rms = copy.deepcopy(normalization.obs_rms)
+    frozen.training, frozen.norm_reward = False, False
+    return frozen
+
+
+def _current_features(model: BaseAlgorithm, obs: Any) -> np.ndarray:
+    """The policy's features of the current observations (TrMRL: the current token's transformer output)."""
+    policy = model.policy
+    extractor = getattr(policy, "pi_features_extractor", policy.features_extractor)
+    with th.no_grad():
+        obs_tensor, _ = policy.obs_to_tensor(obs)
+        return extractor(preprocess_obs(obs_tensor, policy.observation_space)).cpu().numpy()
+
+
+def _summarise(
+    env_id: str,
+    split: str,
+    n_episodes: int,
+    tasks: list[dict[str, Any]],
+    final_infos: list[dict[str, Any]],
+    step_rewards: np.ndarray,
+    features: list[np.ndarray],
+    feature_tasks: list[np.ndarray],
+) -> MetaEvalResult:
+    returns = np.array([info["episode_returns"] for info in final_infos], dtype=np.float64)  # (n_tasks, n_episodes)
+    has_success = all("episode_successes" in info for info in final_infos)
+    successes = np.array([info["episode_successes"] for info in final_infos], dtype=np.float64) if has_success else None
+    per_task = [
+        {"task": task, "returns": returns[k].tolist(), "successes": None if successes is None else successes[k].tolist()}
+        for k, task in enumerate(tasks)
+    ]
+    with np.errstate(all="ignore"):
+        reward_curve = np.nanmean(step_rewards, axis=1) if step_rewards.size else np.array([])
+    return MetaEvalResult(
+        env_id=env_id,
+        split=split,
+        n_tasks=len(tasks),
+        n_episodes=n_episodes,
+        returns_per_episode=returns.mean(axis=0).tolist(),
+        returns_std_per_episode=returns.std(axis=0).tolist(),
+        success_per_episode=None if successes is None else successes.mean(axis=0).tolist(),
+        success_std_per_episode=None if successes is None else successes.std(axis=0).tolist(),
+        reward_per_step=reward_curve.tolist(),
+        per_task=per_task,
+        features=np.concatenate(features) if features else None,
+        feature_tasks=np.concatenate(feature_tasks) if feature_tasks else None,
+    )
+
+
+class MetaEvalCallback(BaseCallback):
+    """
+    Run :func:`evaluate_meta` every ``eval_freq`` calls during ``learn`` and log ``meta_test/return_ep{k}``
+    (and ``meta_test/success_ep{k}``) to SB3's logger; keep the best model (highest mean success, else mean
+    return over the trial's episodes) and append every result to ``log_path`` (JSON lines).
+
+    :param env_id: the ``TrMRL-*`` id to evaluate on
+    :param eval_freq: evaluate every ``eval_freq`` calls (each call is one step of every training env, as in
+        SB3's ``EvalCallback``)
+    :param n_tasks: held-out tasks per evaluation (small keeps it cheap)
+    :param n_episodes: sequential episodes per task
+    :param split: task split
+    :param env_kwargs: the training env kwargs (its trial settings ``split``, ``task_index`` and
+        ``episodes_per_trial`` are replaced by the evaluation's)
+    :param wrapper_class: the training observation wrapper (baselines), or None
+    :param best_model_save_path: folder for ``best_model.zip`` (and ``best_model_vecnormalize.pkl``), or None
+    :param log_path: JSON-lines file of all results, or None
+    :param deterministic: use the mean action
+    :param seed: evaluation seed
+    :param verbose: 1 prints each result
+    """
+
+    def __init__(
+        self,
+        env_id: str,
+        eval_freq: int = 10_000,
+        n_tasks: int = 5,
+        n_episodes: int = 2,
+        split: str = "test",
+        env_kwargs: dict[str, Any] | None = None,
+        wrapper_class: Callable[[gym.Env], gym.Env] | None = None,
+        best_model_save_path: str | None = None,
+        log_path: str | None = None,
+        deterministic: bool = True,
+        seed: int = 0,
+        verbose: int = 0,
+    ) -> None:
+        super().__init__(verbose)
+        _check_env_id(env_id)
+        self.env_id, self.eval_freq = env_id, check_positive_int("eval_freq", eval_freq)
+        self.n_tasks, self.n_episodes = check_positive_int("n_tasks", n_tasks), check_positive_int("n_episodes", n_episodes)
+        check_choice("split", split, SPLITS)
+        owned = ("split", "task_index", "episodes_per_trial")
+        self.env_kwargs = {key: value for key, value in (env_kwargs or {}).items() if key not in owned}
+        self.split, self.wrapper_class, self.deterministic, self.seed = split, wrapper_class, deterministic, seed
+        self.best_model_save_path, self.log_path = best_model_save_path, log_path
+        self.best_score = -np.inf
+        self.last_result: MetaEvalResult | None = None
+        if log_path is not None and os.path.exists(log_path):  # resuming: keep the best score seen so far
+            with open(log_path) as file:
+                scores = [json.loads(line)["score"] for line in file if line.strip()]
+            self.best_score = max(scores, default=-np.inf)
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.eval_freq == 0:
+            self.evaluate()
+        return True
+
+    def evaluate(self) -> MetaEvalResult:
+        """Evaluate now, log, and save the model if it is the best so far."""
+        result = evaluate_meta(
+            self.model,
+            self.env_id,
+            self.n_tasks,
+            self.n_episodes,
+            self.split,
+            self.deterministic,
+            self.seed,
+            self.env_kwargs,
+            normalization=unwrap_vec_normalize(self.training_env),
+            wrapper_class=self.wrapper_class,
+        )
+        self.last_result = result
+        for k, value in enumerate(result.returns_per_episode):
+            self.logger.record(f"meta_test/return_ep{k + 1}", value)
+        if result.success_per_episode is not None:
+            for k, value in enumerate(result.success_per_episode):
+                self.logger.record(f"meta_test/success_ep{k + 1}", value)
+        score = float(
+            np.mean(result.success_per_episode if result.success_per_episode is not None else result.returns_per_episode)
+        )
+        if self.verbose:
+            returns = np.round(result.returns_per_episode, 2).tolist()
+            print(f"Meta-eval at {self.num_timesteps} steps: returns per episode {returns}")
+        if self.log_path is not None:
+            os.makedirs(os.path.dirname(self.log_path) or ".", exist_ok=True)
+            with open(self.log_path, "a") as file:
+                file.write(json.dumps({"timesteps": self.num_timesteps, "score": score, **result.to_dict()}) + "\n")
+        if score > self.best_score:
+            self.best_score = score
+            if self.best_model_save_path is not None:
+                os.makedirs(self.best_model_save_path, exist_ok=True)
+                self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+                normalization = unwrap_vec_normalize(self.training_env)
+                if normalization is not None:
+                    normalization.save(os.path.join(self.best_model_save_path, "best_model_vecnormalize.pkl"))
+        return result

@@ -1,0 +1,215 @@
+"""PNG plots: learning curves, adaptation per episode index, online per-step reward, working-memory PCA."""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["plot_adaptation", "plot_learning_curve", "plot_online_reward", "plot_run", "plot_working_memory_pca"]
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _read_progress(folder: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(timesteps, rollout/ep_rew_mean) from every progress*.csv of a run (resumed segments included)."""
+    import csv
+
+    points: dict[int, float] = {}
+    for path in sorted(glob.glob(str(folder / "progress*.csv")), key=os.path.getmtime):
+        with open(path) as file:
+            for row in csv.DictReader(file):
+                if row.get("rollout/ep_rew_mean") and row.get("time/total_timesteps"):
+                    points[int(float(row["time/total_timesteps"]))] = float(row["rollout/ep_rew_mean"])
+    steps = np.array(sorted(points))
+    return steps, np.array([points[s] for s in steps])
+
+
+def _read_meta_eval(folder: Path) -> list[dict[str, Any]]:
+    path = folder / "meta_eval.jsonl"
+    if not path.exists():
+        return []
+    with open(path) as file:
+        return [json.loads(line) for line in file if line.strip()]
+
+
+def plot_learning_curve(
+    runs: Sequence[str | os.PathLike], output: str | os.PathLike, labels: Sequence[str] | None = None
+) -> None:
+    """
+    Training return (``rollout/ep_rew_mean``, one trial) and meta-test return over env steps; several runs of
+    one label (seeds) are drawn as their mean with a min-max band.
+
+    :param runs: run folders
+    :param output: PNG path
+    :param labels: one label per run (runs with the same label are seeds of one method)
+    """
+    plt = _pyplot()
+    labels = list(labels) if labels is not None else [Path(run).name for run in runs]
+    figure, (train_axis, test_axis) = plt.subplots(1, 2, figsize=(11, 4))
+    for label in dict.fromkeys(labels):
+        folders = [Path(run) for run, name in zip(runs, labels, strict=True) if name == label]
+        for axis, curves in (
+            (train_axis, [_read_progress(f) for f in folders]),
+            (test_axis, [_meta_curve(f) for f in folders]),
+        ):
+            curves = [(x, y) for x, y in curves if len(x)]
+            if not curves:
+                continue
+            grid = np.unique(np.concatenate([x for x, _ in curves]))
+            values = np.stack([np.interp(grid, x, y) for x, y in curves])
+            (line,) = axis.plot(grid, values.mean(axis=0), label=f"{label} ({len(curves)} seed{'s' * (len(curves) > 1)})")
+            if len(curves) > 1:
+                axis.fill_between(grid, values.min(axis=0), values.max(axis=0), color=line.get_color(), alpha=0.2)
+    train_axis.set(title="Training (train tasks)", xlabel="env steps", ylabel="return per trial")
+    test_axis.set(title="Meta-test (held-out tasks)", xlabel="env steps", ylabel="mean return per episode")
+    for axis in (train_axis, test_axis):
+        axis.grid(alpha=0.3)
+        if axis.lines:
+            axis.legend()
+    figure.tight_layout()
+    figure.savefig(output, dpi=120)
+    plt.close(figure)
+
+
+def _meta_curve(folder: Path) -> tuple[np.ndarray, np.ndarray]:
+    records = _read_meta_eval(folder)
+    return np.array([r["timesteps"] for r in records]), np.array([np.mean(r["returns_per_episode"]) for r in records])
+
+
+def plot_adaptation(results: dict[str, dict[str, Any]], output: str | os.PathLike) -> None:
+    """
+    Mean (± std over tasks) return, and success rate if any, per episode index of a meta-test trial.
+
+    :param results: label -> ``MetaEvalResult.to_dict()``
+    :param output: PNG path
+    """
+    plt = _pyplot()
+    with_success = any(r.get("success_per_episode") is not None for r in results.values())
+    figure, axes = plt.subplots(1, 2 if with_success else 1, figsize=(11 if with_success else 6, 4), squeeze=False)
+    for label, result in results.items():
+        episodes = np.arange(1, result["n_episodes"] + 1)
+        mean, std = np.array(result["returns_per_episode"]), np.array(result["returns_std_per_episode"])
+        axes[0, 0].errorbar(episodes, mean, yerr=std, marker="o", capsize=3, label=label)
+        if with_success and result.get("success_per_episode") is not None:
+            axes[0, 1].plot(episodes, result["success_per_episode"], marker="o", label=label)
+    axes[0, 0].set(title="Adaptation across episodes (held-out tasks)", xlabel="episode in trial", ylabel="return")
+    if with_success:
+        axes[0, 1].set(title="Success per episode", xlabel="episode in trial", ylabel="success rate", ylim=(-0.05, 1.05))
+    for axis in axes[0]:
+        axis.grid(alpha=0.3)
+        axis.legend()
+    figure.tight_layout()
+    figure.savefig(output, dpi=120)
+    plt.close(figure)
+
+
+def plot_online_reward(results: dict[str, dict[str, Any]], output: str | os.PathLike, reference: float | None = None) -> None:
+    """
+    Mean reward at each timestep of the meta-test trial (online adaptation, the paper's per-timestep plot).
+
+    :param results: label -> ``MetaEvalResult.to_dict()``
+    :param output: PNG path
+    :param reference: optional horizontal line (e.g. an oracle's mean step reward)
+    """
+    plt = _pyplot()
+    figure, axis = plt.subplots(figsize=(10, 4))
+    for label, result in results.items():
+        curve = np.array([np.nan if v is None else v for v in result["reward_per_step"]], dtype=np.float64)
+        axis.plot(np.arange(len(curve)), curve, label=label, linewidth=1)
+    if reference is not None:
+        axis.axhline(reference, color="k", linestyle="--", label="reference")
+    axis.set(
+        title="Online adaptation: reward per timestep (mean over held-out tasks)", xlabel="timestep in trial", ylabel="reward"
+    )
+    axis.grid(alpha=0.3)
+    axis.legend()
+    figure.tight_layout()
+    figure.savefig(output, dpi=120)
+    plt.close(figure)
+
+
+def plot_working_memory_pca(
+    features: np.ndarray,
+    feature_tasks: np.ndarray,
+    task_values: Sequence[float],
+    output: str | os.PathLike,
+    label: str = "task",
+) -> None:
+    """
+    The current token's transformer output on held-out tasks, projected on 3 principal components and
+    coloured by task (the paper's Appendix C / Fig. 9).
+
+    :param features: ``(n_points, d_model)``
+    :param feature_tasks: task index of each point
+    :param task_values: a scalar per task, for the colour (e.g. goal velocity)
+    :param output: PNG path
+    :param label: colour-bar label
+    """
+    from sklearn.decomposition import PCA
+
+    plt = _pyplot()
+    components = PCA(n_components=3).fit(features)
+    points = components.transform(features)
+    colours = np.asarray(task_values, dtype=np.float64)[feature_tasks]
+    figure = plt.figure(figsize=(7, 6))
+    axis = figure.add_subplot(projection="3d")
+    scatter = axis.scatter(points[:, 0], points[:, 1], points[:, 2], c=colours, cmap="viridis", s=4, alpha=0.7)
+    ratios = components.explained_variance_ratio_
+    axis.set(xlabel=f"PC1 ({ratios[0]:.0%})", ylabel=f"PC2 ({ratios[1]:.0%})", zlabel=f"PC3 ({ratios[2]:.0%})")
+    axis.set_title("Working memory (current-token output), held-out tasks")
+    figure.colorbar(scatter, ax=axis, shrink=0.6, label=label)
+    figure.tight_layout()
+    figure.savefig(output, dpi=120)
+    plt.close(figure)
+
+
+def plot_run(folder: str | os.PathLike) -> list[Path]:
+    """
+    Every plot of one run folder (written by ``sb3-trmrl train`` and ``evaluate``) into ``<folder>/plots``.
+
+    :param folder: the run folder
+    :return: the PNG paths written
+    """
+    folder = Path(folder)
+    out = folder / "plots"
+    out.mkdir(exist_ok=True)
+    written = []
+    if _read_progress(folder)[0].size or _read_meta_eval(folder):
+        plot_learning_curve([folder], out / "learning_curve.png", labels=[folder.parent.name])
+        written.append(out / "learning_curve.png")
+    evaluation = folder / "meta_test.json"
+    if evaluation.exists():
+        with open(evaluation) as file:
+            result = json.load(file)
+        plot_adaptation({folder.parent.name: result}, out / "adaptation.png")
+        plot_online_reward({folder.parent.name: result}, out / "online_reward.png")
+        written += [out / "adaptation.png", out / "online_reward.png"]
+        features_path = folder / "meta_test_features.npz"
+        if features_path.exists():
+            data = np.load(features_path)
+            key, values = _task_scalar(result["per_task"])
+            plot_working_memory_pca(data["features"], data["feature_tasks"], values, out / "working_memory_pca.png", key)
+            written.append(out / "working_memory_pca.png")
+    return written
+
+
+def _task_scalar(per_task: list[dict[str, Any]]) -> tuple[str, list[float]]:
+    """A scalar per task for colouring: its first numeric description entry, else its index."""
+    first = per_task[0]["task"]
+    for key, value in first.items():
+        if isinstance(value, int | float) and not isinstance(value, bool) and key != "task_index":
+            return key, [float(task["task"][key]) for task in per_task]
+    return "task index", [float(k) for k in range(len(per_task))]

@@ -1,0 +1,255 @@
+"""Training runs from RL-Zoo yaml configs: build the model, train with checkpoints and meta-evaluation, resume.
+
+A run folder ``<log_folder>/<method>/<env_id>_<seed>/`` holds ``config.yml`` (the resolved settings),
+``checkpoints/`` (model + VecNormalize stats every ``save_freq`` steps), ``model.zip`` and
+``vecnormalize.pkl`` (final), ``best/`` (best meta-test model), ``meta_eval.jsonl``, ``progress*.csv`` and
+TensorBoard event files.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import torch as th
+import yaml
+from sb3_contrib import RecurrentPPO
+from stable_baselines3 import PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from torch import nn
+
+from sb3_trmrl.envs.tasks import check_choice
+from sb3_trmrl.evaluation import MetaEvalCallback
+
+__all__ = ["ALGOS", "CONFIG_DIR", "METHODS", "Run", "load_hyperparams", "train"]
+
+#: the repository's zoo configs (``zoo_configs/``)
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "zoo_configs"
+ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "ppo_lstm": RecurrentPPO}
+#: method -> (zoo algo key, config file in CONFIG_DIR)
+METHODS: dict[str, tuple[str, str]] = {
+    "trmrl": ("ppo", "ppo.yml"),
+    "trmrl_paper": ("ppo", "ppo_paper.yml"),
+}
+_UNSUPPORTED_KEYS = ("frame_stack", "vec_env_wrapper", "callback")
+
+
+def load_hyperparams(conf_file: str | os.PathLike, env_id: str) -> dict[str, Any]:
+    """
+    The entry of ``env_id`` (else ``default``) in an RL-Zoo yaml file.
+
+    :param conf_file: path of the yaml file
+    :param env_id: env id
+    :return: a copy of the entry
+    """
+    with open(conf_file) as file:
+        configs = yaml.safe_load(file)
+    if env_id in configs:
+        return dict(configs[env_id])
+    if "default" in configs:
+        return dict(configs["default"])
+    raise ValueError(f"{env_id!r} has no entry (and there is no 'default') in {conf_file}; entries: {sorted(configs)!r}")
+
+
+def _evaluate_string(value: Any) -> Any:
+    """RL-Zoo evaluates string-valued ``policy_kwargs`` / ``normalize`` / ``monitor_kwargs``; so do we, with few names."""
+    if isinstance(value, str):
+        return eval(value, {"__builtins__": {}}, {"dict": dict, "nn": nn, "th": th, "tuple": tuple, "list": list})
+    return value
+
+
+def _schedule(value: Any) -> Any:
+    """RL-Zoo schedule syntax: ``lin_3e-4`` is a linear decay to 0, a number is a constant."""
+    if isinstance(value, str):
+        kind, initial = value.split("_")
+        if kind != "lin":
+            raise ValueError(f"Unknown schedule {value!r}; use 'lin_<float>' or a number")
+        return LinearSchedule(float(initial), 0.0, 1.0)
+    return ConstantSchedule(float(value))
+
+
+@dataclass
+class Run:
+    """
+    A training run's settings, resolved from a zoo config entry.
+
+    :param env_id: env id
+    :param method: method name (a key of :data:`METHODS`, or ``"custom"``)
+    :param algo: zoo algo key (``"ppo"`` or ``"ppo_lstm"``)
+    :param hyperparams: the raw config entry (saved to ``config.yml``)
+    :param seed: seed
+    :param folder: the run folder
+    """
+
+    env_id: str
+    method: str
+    algo: str
+    hyperparams: dict[str, Any]
+    seed: int
+    folder: Path
+
+    def wrapper_class(self) -> Callable[[gym.Env], gym.Env] | None:
+        """The entry's ``env_wrapper``, parsed by the zoo's own ``get_wrapper_class``."""
+        from rl_zoo3.utils import get_wrapper_class
+
+        return get_wrapper_class(self.hyperparams)
+
+    def make_env(self, seed: int) -> VecEnv:
+        """The training VecEnv (Monitor, optional env_wrapper and VecNormalize) as the zoo would build it."""
+        params = self.hyperparams
+        monitor_kwargs = _evaluate_string(params.get("monitor_kwargs", {}))
+        vec_env = make_vec_env(
+            self.env_id,
+            n_envs=int(params.get("n_envs", 1)),
+            seed=seed,
+            env_kwargs=params.get("env_kwargs"),
+            wrapper_class=self.wrapper_class(),
+            monitor_dir=str(self.folder / "monitor"),
+            monitor_kwargs=monitor_kwargs,
+        )
+        normalize = _evaluate_string(params.get("normalize", False))
+        if normalize:
+            kwargs = normalize if isinstance(normalize, dict) else {}
+            vec_env = VecNormalize(vec_env, gamma=float(params.get("gamma", 0.99)), **kwargs)
+        return vec_env
+
+    def algo_kwargs(self) -> dict[str, Any]:
+        """Constructor kwargs of the algorithm (what remains of the entry after the zoo's own keys)."""
+        kwargs = dict(self.hyperparams)
+        for key in ("n_envs", "n_timesteps", "normalize", "env_kwargs", "env_wrapper", "monitor_kwargs"):
+            kwargs.pop(key, None)
+        for key in _UNSUPPORTED_KEYS:
+            if key in kwargs:
+                raise ValueError(f"Config key {key!r} is not supported by `sb3_trmrl train`; use rl_zoo3.train for it")
+        if "policy_kwargs" in kwargs:
+            kwargs["policy_kwargs"] = _evaluate_string(kwargs["policy_kwargs"])
+        for key in ("learning_rate", "clip_range"):
+            if key in kwargs:
+                kwargs[key] = _schedule(kwargs[key])
+        return kwargs
+
+
+def _latest_checkpoint(folder: Path) -> tuple[Path, Path | None, int] | None:
+    found = []
+    for path in glob.glob(str(folder / "checkpoints" / "rl_model_*_steps.zip")):
+        match = re.search(r"rl_model_(\d+)_steps\.zip$", path)
+        if match:
+            found.append((int(match.group(1)), Path(path)))
+    if not found:
+        return None
+    steps, model_path = max(found)
+    stats = folder / "checkpoints" / f"rl_model_vecnormalize_{steps}_steps.pkl"
+    return model_path, stats if stats.exists() else None, steps
+
+
+def train(
+    env_id: str,
+    method: str = "trmrl",
+    conf_file: str | os.PathLike | None = None,
+    seed: int = 0,
+    n_timesteps: int | None = None,
+    log_folder: str | os.PathLike = "logs",
+    save_freq: int = 50_000,
+    resume: bool = False,
+    progress_bar: bool = True,
+    device: str = "auto",
+    verbose: int = 1,
+    overrides: dict[str, Any] | None = None,
+    meta_eval_freq: int = 0,
+    meta_eval_tasks: int = 5,
+    meta_eval_episodes: int = 2,
+) -> tuple[BaseAlgorithm, Run]:
+    """
+    Train ``method`` on ``env_id`` from a zoo config, with checkpoints (model + VecNormalize), TensorBoard/CSV
+    logs, optional meta-evaluation on held-out tasks (:class:`MetaEvalCallback`) and resume.
+
+    :param env_id: a registered env id
+    :param method: a key of :data:`METHODS` (picks the algo and config file)
+    :param conf_file: a zoo yaml file instead of the method's
+    :param seed: seed
+    :param n_timesteps: total env steps (default: the config's ``n_timesteps``)
+    :param log_folder: root folder of runs
+    :param save_freq: checkpoint every ``save_freq`` env steps
+    :param resume: continue from the run folder's latest checkpoint (model, optimizer, VecNormalize, step count)
+    :param progress_bar: show SB3's progress bar
+    :param device: torch device
+    :param verbose: SB3 verbosity
+    :param overrides: entries that replace the config's (like the zoo's ``-params``)
+    :param meta_eval_freq: meta-evaluate every ``meta_eval_freq`` env steps (0: never)
+    :param meta_eval_tasks: held-out tasks per meta-evaluation
+    :param meta_eval_episodes: episodes per task in a meta-evaluation
+    :return: the trained model and its run
+    """
+    if env_id not in gym.registry:
+        raise ValueError(
+            f"Unknown env id {env_id!r}; registered TrMRL ids: {sorted(i for i in gym.registry if i.startswith('TrMRL-'))!r}"
+        )
+    check_choice("method", method, tuple(METHODS))
+    algo, default_conf = METHODS[method]
+    hyperparams = {**load_hyperparams(conf_file or CONFIG_DIR / default_conf, env_id), **(overrides or {})}
+    total = int(n_timesteps if n_timesteps is not None else float(hyperparams.get("n_timesteps", 1e6)))
+    run = Run(env_id, method, algo, hyperparams, seed, Path(log_folder) / method / f"{env_id}_{seed}")
+    run.folder.mkdir(parents=True, exist_ok=True)
+    checkpoint = _latest_checkpoint(run.folder) if resume else None
+    if resume and checkpoint is None:
+        raise ValueError(f"--resume: no checkpoint in {run.folder / 'checkpoints'}")
+    with open(run.folder / "config.yml", "w") as file:
+        yaml.safe_dump(
+            {"env_id": env_id, "method": method, "algo": algo, "seed": seed, "n_timesteps": total, "hyperparams": hyperparams},
+            file,
+        )
+
+    done_steps = 0 if checkpoint is None else checkpoint[2]
+    vec_env = run.make_env(seed + done_steps)  # fresh env seeds after a resume, not a replay of the first tasks
+    if checkpoint is None:
+        model = ALGOS[algo](env=vec_env, seed=seed, device=device, verbose=verbose, **run.algo_kwargs())
+    else:
+        model_path, stats_path, _ = checkpoint
+        if stats_path is not None:
+            assert isinstance(vec_env, VecNormalize), "the checkpoint has VecNormalize stats but the config no normalize"
+            vec_env = VecNormalize.load(str(stats_path), vec_env.venv)
+        model = ALGOS[algo].load(model_path, env=vec_env, device=device, verbose=verbose)
+    if done_steps and (run.folder / "progress.csv").exists():  # SB3's CSV writer truncates: keep the earlier segment
+        os.replace(run.folder / "progress.csv", run.folder / f"progress_before_{done_steps}.csv")
+    model.set_logger(configure(str(run.folder), ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]))
+
+    callbacks: list[BaseCallback] = [
+        CheckpointCallback(
+            max(save_freq // vec_env.num_envs, 1), str(run.folder / "checkpoints"), save_vecnormalize=True, verbose=0
+        )
+    ]
+    if meta_eval_freq > 0:
+        callbacks.append(
+            MetaEvalCallback(
+                env_id,
+                eval_freq=max(meta_eval_freq // vec_env.num_envs, 1),
+                n_tasks=meta_eval_tasks,
+                n_episodes=meta_eval_episodes,
+                env_kwargs=hyperparams.get("env_kwargs"),
+                wrapper_class=run.wrapper_class(),
+                best_model_save_path=str(run.folder / "best"),
+                log_path=str(run.folder / "meta_eval.jsonl"),
+                verbose=verbose,
+            )
+        )
+    model.learn(
+        max(total - model.num_timesteps, 0),
+        callback=CallbackList(callbacks),
+        reset_num_timesteps=checkpoint is None,
+        progress_bar=progress_bar,
+    )
+    model.save(run.folder / "model")
+    if isinstance(vec_env, VecNormalize):
+        vec_env.save(str(run.folder / "vecnormalize.pkl"))
+    return model, run

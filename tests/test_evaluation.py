@@ -1,0 +1,79 @@
+"""evaluate_meta and MetaEvalCallback on the toy task."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_trmrl import CurrentTokenWrapper
+from sb3_trmrl.evaluation import MetaEvalCallback, evaluate_meta
+
+ENV_ID = "TrMRL-PointGoal-v0"
+SMALL = {"preset": "cpu", "d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32}
+
+
+@pytest.fixture(scope="module")
+def model() -> PPO:
+    return PPO("TrMRLPolicy", ENV_ID, n_steps=40, batch_size=40, n_epochs=1, seed=0, policy_kwargs=SMALL)
+
+
+def test_protocol_shapes_and_reproducibility(model):
+    result = evaluate_meta(model, ENV_ID, n_tasks=4, n_episodes=3, seed=1)
+    assert len(result.returns_per_episode) == 3 and len(result.returns_std_per_episode) == 3
+    assert result.success_per_episode is None
+    assert len(result.reward_per_step) == 3 * 20
+    assert [t["task"]["goal_angle"] for t in result.per_task] == pytest.approx([np.pi * (k + 0.5) / 20 for k in range(4)])
+    per_task_returns = np.array([t["returns"] for t in result.per_task])
+    np.testing.assert_allclose(per_task_returns.mean(axis=0), result.returns_per_episode)
+    # The per-step curve sums to the per-episode returns.
+    np.testing.assert_allclose(np.sum(result.reward_per_step), np.sum(result.returns_per_episode))
+    again = evaluate_meta(model, ENV_ID, n_tasks=4, n_episodes=3, seed=1)
+    assert again.to_dict() == result.to_dict()
+    json.dumps(result.to_dict())
+    assert "episode" in result.table()
+
+
+def test_features_recorded(model):
+    result = evaluate_meta(model, ENV_ID, n_tasks=3, n_episodes=1, record_features=True)
+    assert result.features.shape == (3 * 20, 16) and sorted(set(result.feature_tasks.tolist())) == [0, 1, 2]
+
+
+def test_ood_kwargs_and_wrapper():
+    mlp = PPO(
+        "MlpPolicy", make_vec_env(ENV_ID, wrapper_class=CurrentTokenWrapper, wrapper_kwargs={"state_only": True}), n_steps=40
+    )
+    result = evaluate_meta(
+        mlp, ENV_ID, n_tasks=2, n_episodes=1, wrapper_class=lambda env: CurrentTokenWrapper(env, state_only=True)
+    )
+    assert len(result.returns_per_episode) == 1
+
+
+def test_bad_input(model):
+    with pytest.raises(ValueError, match="n_episodes must be an int >= 1, got 0"):
+        evaluate_meta(model, ENV_ID, n_episodes=0)
+    with pytest.raises(ValueError, match="Unknown env id 'TrMRL-Nope-v0'"):
+        evaluate_meta(model, "TrMRL-Nope-v0")
+    with pytest.raises(ValueError, match="does not match"):
+        evaluate_meta(model, ENV_ID, n_tasks=1, n_episodes=1, env_kwargs={"n_transitions": 3})
+    with pytest.raises(ValueError, match="sets 'split' itself"):
+        evaluate_meta(model, ENV_ID, env_kwargs={"split": "train"})
+
+
+def test_callback_logs_and_keeps_best(tmp_path):
+    venv = VecNormalize(make_vec_env(ENV_ID, n_envs=2, seed=0), norm_obs_keys=["transitions"], norm_reward=False)
+    model = PPO("TrMRLPolicy", venv, n_steps=40, batch_size=40, n_epochs=1, seed=0, policy_kwargs=SMALL)
+    callback = MetaEvalCallback(
+        ENV_ID, eval_freq=40, n_tasks=2, n_episodes=2, best_model_save_path=str(tmp_path), log_path=str(tmp_path / "log.jsonl")
+    )
+    model.learn(160, callback=callback)
+    records = [json.loads(line) for line in open(tmp_path / "log.jsonl")]
+    assert [r["timesteps"] for r in records] == [80, 160]
+    assert (tmp_path / "best_model.zip").exists() and (tmp_path / "best_model_vecnormalize.pkl").exists()
+    assert "meta_test/return_ep2" in model.logger.name_to_value or callback.last_result is not None
+    resumed = MetaEvalCallback(ENV_ID, log_path=str(tmp_path / "log.jsonl"))
+    assert resumed.best_score == max(r["score"] for r in records)

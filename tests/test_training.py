@@ -1,0 +1,109 @@
+"""Runs from zoo configs: the CLI's train / evaluate / plot, checkpoints with VecNormalize stats, resume."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+import yaml
+from stable_baselines3 import PPO
+
+from sb3_trmrl.cli import main
+from sb3_trmrl.training import CONFIG_DIR, load_hyperparams, train
+
+ENV_ID = "TrMRL-PointGoal-v0"
+TINY = {
+    "n_envs": 2,
+    "n_steps": 40,
+    "batch_size": 40,
+    "n_epochs": 1,
+    "policy_kwargs": "dict(preset='cpu', n_layers=1, d_model=16, n_heads=2)",
+}
+
+
+def test_every_registered_id_has_zoo_entries():
+    import sb3_trmrl
+
+    for name in ("ppo.yml", "ppo_paper.yml"):
+        with open(CONFIG_DIR / name) as file:
+            configs = yaml.safe_load(file)
+        expected = set(sb3_trmrl.ENV_IDS) - ({"TrMRL-PointGoal-v0"} if name == "ppo_paper.yml" else set())
+        assert expected <= set(configs), name
+        for entry in configs.values():
+            assert entry["policy"] == "TrMRLPolicy"
+
+
+def test_train_checkpoint_and_resume(tmp_path):
+    overrides = {**TINY, "normalize": "dict(norm_obs_keys=['transitions'])"}
+    _, run = train(
+        ENV_ID, seed=3, n_timesteps=160, log_folder=tmp_path, save_freq=80, progress_bar=False, verbose=0, overrides=overrides
+    )
+    assert (run.folder / "checkpoints" / "rl_model_160_steps.zip").exists()
+    assert (run.folder / "checkpoints" / "rl_model_vecnormalize_160_steps.pkl").exists()
+    assert (run.folder / "vecnormalize.pkl").exists() and (run.folder / "progress.csv").exists()
+    saved = yaml.safe_load(open(run.folder / "config.yml"))
+    assert saved["hyperparams"]["n_steps"] == 40 and saved["seed"] == 3
+    resumed, _ = train(
+        ENV_ID,
+        seed=3,
+        n_timesteps=320,
+        log_folder=tmp_path,
+        save_freq=80,
+        resume=True,
+        progress_bar=False,
+        verbose=0,
+        overrides=overrides,
+    )
+    assert resumed.num_timesteps == 320
+    assert (run.folder / "progress_before_160.csv").exists()
+    before = PPO.load(run.folder / "checkpoints" / "rl_model_160_steps.zip")
+    assert before.num_timesteps == 160
+
+
+def test_resume_without_checkpoint(tmp_path):
+    with pytest.raises(ValueError, match="no checkpoint"):
+        train(ENV_ID, n_timesteps=80, log_folder=tmp_path, resume=True, progress_bar=False, verbose=0, overrides=TINY)
+
+
+def test_bad_env_id_and_method(tmp_path):
+    with pytest.raises(ValueError, match="Unknown env id 'TrMRL-Nope-v0'"):
+        train("TrMRL-Nope-v0", log_folder=tmp_path)
+    with pytest.raises(ValueError, match="Unknown method 'magic'"):
+        train(ENV_ID, method="magic", log_folder=tmp_path)
+    assert load_hyperparams(CONFIG_DIR / "ppo.yml", ENV_ID)["policy"] == "TrMRLPolicy"
+
+
+def test_cli_train_evaluate_plot(tmp_path, capsys):
+    params = [f"{key}:{value!r}" if isinstance(value, str) else f"{key}:{value}" for key, value in TINY.items()]
+    main(
+        [
+            "train",
+            ENV_ID,
+            "--timesteps",
+            "160",
+            "--log-folder",
+            str(tmp_path),
+            "--no-progress",
+            "--verbose",
+            "0",
+            "--eval-freq",
+            "80",
+            "--params",
+            *params,
+        ]
+    )
+    folder = tmp_path / "trmrl" / f"{ENV_ID}_0"
+    main(["evaluate", str(folder / "model.zip"), ENV_ID, "--n-tasks", "3", "--n-episodes", "2", "--features"])
+    result = json.load(open(folder / "meta_test.json"))
+    assert result["n_tasks"] == 3 and len(result["returns_per_episode"]) == 2
+    assert "episode" in capsys.readouterr().out
+    main(["plot", str(folder)])
+    for name in ("learning_curve", "adaptation", "online_reward", "working_memory_pca"):
+        assert (folder / "plots" / f"{name}.png").stat().st_size > 1000
+
+
+def test_python_m_entry_point():
+    out = subprocess.run([sys.executable, "-m", "sb3_trmrl", "--help"], capture_output=True, text=True, check=True)
+    assert "train" in out.stdout and "evaluate" in out.stdout

@@ -1,0 +1,74 @@
+# sb3_trmrl RL-Zoo hyper-parameters: stock PPO + TrMRLPolicy, sized for a 2-core CPU.
+#   python -m rl_zoo3.train --algo ppo --env TrMRL-PointGoal-v0 --gym-packages sb3_trmrl --conf-file zoo_configs/ppo.yml
+#   sb3-trmrl train TrMRL-PointGoal-v0            (the same entries, plus checkpoints/resume/meta-evaluation)
+# Each MuJoCo/MetaWorld entry collects one trial per env per PPO iteration (n_steps = trial length), as the
+# paper's sampler does. Budgets and what each entry was checked on: README, "Zoo configs".
+# The paper's own settings, mapped as closely as stock PPO allows, are in ppo_paper.yml.
+
+TrMRL-PointGoal-v0:
+  policy: TrMRLPolicy
+  n_envs: 8
+  n_timesteps: !!float 2e5
+  n_steps: 80              # two 40-step trials per env
+  batch_size: 160
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.95
+  gae_lambda: 0.95
+  policy_kwargs: "dict(preset='cpu', init_std=0.5)"
+
+TrMRL-HalfCheetahVel-v0: &cheetah
+  policy: TrMRLPolicy
+  n_envs: 8
+  n_timesteps: !!float 2e6
+  n_steps: 400             # one 2 x 200-step trial per env
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.9               # paper
+  gae_lambda: 0.8          # paper
+  clip_range: 0.2
+  normalize: "dict(norm_obs=True, norm_reward=True, norm_obs_keys=['transitions'])"
+  policy_kwargs: "dict(preset='cpu', init_std=0.5)"
+
+TrMRL-HalfCheetahDir-v0:
+  <<: *cheetah
+  policy_kwargs: "dict(preset='cpu', init_std=0.5, value_function='shared')"   # paper: shared value function
+
+TrMRL-AntDir-v0:
+  <<: *cheetah
+  gamma: 0.92              # paper
+  policy_kwargs: "dict(preset='cpu', init_std=0.5, value_function='shared', output_weights_scale=0.01)"
+
+TrMRL-ML1-Reach-v0: &metaworld
+  policy: TrMRLPolicy
+  n_envs: 4
+  n_timesteps: !!float 5e6
+  n_steps: 5000            # one 10 x 500-step trial per env
+  batch_size: 500
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.9               # paper
+  gae_lambda: 0.95         # paper
+  clip_range: 0.2
+  normalize: "dict(norm_obs=True, norm_reward=True, norm_obs_keys=['transitions'])"
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
+  policy_kwargs: "dict(preset='paper_metaworld', init_std=1.0, output_weights_scale=0.01)"
+
+TrMRL-ML1-Push-v0:
+  <<: *metaworld
+
+TrMRL-ML1-PickPlace-v0:
+  <<: *metaworld
+
+# Any MetaWorld v3 task: the zoo builds its evaluation env without yaml env_kwargs (a zoo quirk), so also
+# pass them on the command line: --env-kwargs task_name:"'door-open-v3'" --eval-env-kwargs task_name:"'door-open-v3'"
+TrMRL-ML1-v0:
+  <<: *metaworld
+  env_kwargs:
+    task_name: door-open-v3
+
+TrMRL-ML45-v0:
+  <<: *metaworld
+  n_envs: 9
+  n_timesteps: !!float 2e7
