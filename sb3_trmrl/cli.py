@@ -162,6 +162,7 @@ def _main_job(args: argparse.Namespace) -> None:
 
 def _parser() -> argparse.ArgumentParser:
     from sb3_trmrl.training import METHODS
+    from sb3_trmrl.zoo import record_video
 
     parser = argparse.ArgumentParser(prog="sb3-trmrl", description="TrMRL meta-RL on Stable-Baselines3")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -202,6 +203,10 @@ def _parser() -> argparse.ArgumentParser:
     plot = commands.add_parser("plot", help="PNG plots of a run folder")
     plot.add_argument("run", help="run folder (logs/<method>/<env_id>_<seed>)")
     plot.set_defaults(handler=_plot)
+
+    video = commands.add_parser("record-video", help="rl_zoo3.record_video with the TrMRL ids registered", add_help=False)
+    video.add_argument("zoo_args", nargs=argparse.REMAINDER, help="arguments of rl_zoo3.record_video")
+    video.set_defaults(handler=lambda args: record_video(args.zoo_args))
 
     job = commands.add_parser("main", help="the README's main job: train + meta-evaluate + plot on the default task")
     job.add_argument("--env-id", default=MAIN_ENV_ID)

@@ -11,7 +11,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["plot_adaptation", "plot_learning_curve", "plot_online_reward", "plot_run", "plot_working_memory_pca"]
+__all__ = [
+    "plot_adaptation",
+    "plot_learning_curve",
+    "plot_online_reward",
+    "plot_run",
+    "plot_working_memory_pca",
+    "task_scalar",
+]
 
 
 def _pyplot() -> Any:
@@ -200,13 +207,13 @@ def plot_run(folder: str | os.PathLike) -> list[Path]:
         features_path = folder / "meta_test_features.npz"
         if features_path.exists():
             data = np.load(features_path)
-            key, values = _task_scalar(result["per_task"])
+            key, values = task_scalar(result["per_task"])
             plot_working_memory_pca(data["features"], data["feature_tasks"], values, out / "working_memory_pca.png", key)
             written.append(out / "working_memory_pca.png")
     return written
 
 
-def _task_scalar(per_task: list[dict[str, Any]]) -> tuple[str, list[float]]:
+def task_scalar(per_task: list[dict[str, Any]]) -> tuple[str, list[float]]:
     """A scalar per task for colouring: its first numeric description entry, else its index."""
     first = per_task[0]["task"]
     for key, value in first.items():

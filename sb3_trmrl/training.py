@@ -41,6 +41,9 @@ ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "ppo_lstm": RecurrentPPO}
 METHODS: dict[str, tuple[str, str]] = {
     "trmrl": ("ppo", "ppo.yml"),
     "trmrl_paper": ("ppo", "ppo_paper.yml"),
+    "mlp": ("ppo", "ppo_mlp.yml"),  # memoryless: current state only
+    "oracle": ("ppo", "ppo_oracle.yml"),  # state + task parameters: the reference upper bound
+    "rl2": ("ppo_lstm", "ppo_lstm.yml"),  # RL²: RecurrentPPO over the same tokens, memory across the trial
 }
 _UNSUPPORTED_KEYS = ("frame_stack", "vec_env_wrapper", "callback")
 

@@ -12,7 +12,16 @@ from gymnasium.utils import seeding
 from sb3_trmrl.envs.tasks import SPLITS, MetaTaskEnv, check_choice, check_positive_int
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout
 
-__all__ = ["MEMORY_MODES", "TRIAL_ENDS", "CurrentTokenWrapper", "TransitionWindowWrapper", "TrialWrapper", "make_meta_env"]
+__all__ = [
+    "MEMORY_MODES",
+    "TRIAL_ENDS",
+    "CurrentTokenWrapper",
+    "TaskObservationWrapper",
+    "TransitionWindowWrapper",
+    "TrialWrapper",
+    "make_meta_env",
+    "task_vector",
+]
 
 MEMORY_MODES = ("episode", "trial")
 TRIAL_ENDS = ("terminated", "truncated")
@@ -227,6 +236,53 @@ class CurrentTokenWrapper(gym.ObservationWrapper):
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         current = int(observation[MASK_KEY].sum()) - 1
         return observation[TRANSITIONS_KEY][current, self._part].copy()
+
+
+def task_vector(description: dict[str, Any]) -> np.ndarray:
+    """
+    The numbers of a task description (scalars and number lists, in key order; indices and names skipped).
+
+    >>> task_vector({"goal_velocity": 1.5}).tolist()
+    [1.5]
+    >>> task_vector({"task_name": "reach-v3", "task_index": 3, "rand_vec": [0.5, 0.25]}).tolist()
+    [0.5, 0.25]
+    """
+    values: list[float] = []
+    for key, value in description.items():
+        if key == "task_index" or isinstance(value, bool | str):
+            continue
+        values.extend(float(v) for v in (value if isinstance(value, list | tuple) else [value]))
+    return np.asarray(values, dtype=np.float32)
+
+
+class TaskObservationWrapper(gym.Wrapper):
+    """
+    The oracle baseline's observation: the current state ``s_t`` followed by the task's parameters
+    (:func:`task_vector` of ``info["task"]``), a flat Box for a memoryless MLP: the reference upper bound.
+
+    :param env: an env whose stack contains a :class:`TrialWrapper` and a :class:`TransitionWindowWrapper`
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.layout: TransitionLayout = env.get_wrapper_attr("layout")
+        sampler = env.get_wrapper_attr("task_sampler")
+        n_task = len(task_vector(sampler.describe(sampler.tasks("test")[0])))
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.layout.obs_dim + n_task,), dtype=np.float32)
+        self._task = np.zeros(n_task, dtype=np.float32)
+
+    def _observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        current = int(observation[MASK_KEY].sum()) - 1
+        return np.concatenate([observation[TRANSITIONS_KEY][current, self.layout.state], self._task])
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        observation, info = self.env.reset(seed=seed, options=options)
+        self._task = task_vector(info["task"])
+        return self._observation(observation), info
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        return self._observation(observation), reward, terminated, truncated, info
 
 
 def make_meta_env(

@@ -7,7 +7,13 @@ import pytest
 from conftest import StubTaskEnv
 
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout
-from sb3_trmrl.wrappers import CurrentTokenWrapper, TransitionWindowWrapper, TrialWrapper, make_meta_env
+from sb3_trmrl.wrappers import (
+    CurrentTokenWrapper,
+    TaskObservationWrapper,
+    TransitionWindowWrapper,
+    TrialWrapper,
+    make_meta_env,
+)
 
 LAYOUT = TransitionLayout(obs_dim=2, action_dim=1)
 
@@ -158,3 +164,14 @@ def test_non_meta_env_rejected():
         TrialWrapper(gym.make("Pendulum-v1"))
     with pytest.raises(TypeError, match="Box observation and action"):
         TransitionWindowWrapper(gym.make("CartPole-v1"))
+
+
+def test_task_observation_wrapper():
+    env = TaskObservationWrapper(
+        make_meta_env(StubTaskEnv(), episodes_per_trial=2, episode_length=2, split="test", task_index=1)
+    )
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.shape == (3,)
+    np.testing.assert_allclose(obs, [0.0, 0.375, 0.375])  # s_0 = [count, task], then the task parameter
+    obs, *_ = env.step(np.zeros(1, dtype=np.float32))
+    np.testing.assert_allclose(obs, [1.0, 0.375, 0.375])

@@ -26,10 +26,10 @@ class PointGoalEnv(gym.Env):
     :param radius: goal distance from the origin
     :param max_step: largest move per step along each axis
     :param n_test_tasks: number of held-out goal angles
-    :param render_mode: unused (no rendering), accepted for gymnasium/SB3 compatibility
+    :param render_mode: None or ``"rgb_array"`` (a 96×96 top view: goal red, point white)
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
 
     def __init__(
         self, radius: float = 1.0, max_step: float = 0.1, n_test_tasks: int = 20, render_mode: str | None = None
@@ -37,6 +37,8 @@ class PointGoalEnv(gym.Env):
         super().__init__()
         if radius <= 0 or max_step <= 0:
             raise ValueError(f"radius and max_step must be > 0, got {radius!r} and {max_step!r}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"Unknown render_mode {render_mode!r}; expected None or one of {self.metadata['render_modes']!r}")
         self.radius, self.max_step = float(radius), float(max_step)
         self.task_sampler = ContinuousTaskSampler("goal_angle", 0.0, np.pi, n_test_tasks)
         bound = 2.0 * self.radius
@@ -63,6 +65,17 @@ class PointGoalEnv(gym.Env):
         self._position = np.clip(self._position + move, -bound, bound)
         distance = float(np.linalg.norm(self._position - self._goal))
         return self._position.astype(np.float32), -distance, False, False, {"distance": distance}
+
+    def render(self) -> np.ndarray | None:
+        """A 96×96 RGB top view of the square [-2r, 2r]²: the goal in red, the point in white."""
+        if self.render_mode != "rgb_array":
+            return None
+        size, bound = 96, 2.0 * self.radius
+        image = np.zeros((size, size, 3), dtype=np.uint8)
+        for position, colour in ((self._goal, (255, 60, 60)), (self._position, (255, 255, 255))):
+            col, row = ((np.array([position[0], -position[1]]) + bound) / (2 * bound) * (size - 1)).round().astype(int)
+            image[max(row - 2, 0) : row + 3, max(col - 2, 0) : col + 3] = colour
+        return image
 
 
 def memoryless_return_bound(

@@ -1,0 +1,155 @@
+"""Learning benchmark: TrMRL vs memoryless MLP vs oracle vs RL² on one env, same budget and protocol.
+
+Resumable: a finished run (``model.zip`` at the budget) is skipped, an interrupted one continues from its
+latest checkpoint, so the job can be stopped and restarted across sessions. Results (JSON + PNG plots) go
+to ``benchmarks/results/``; runs (checkpoints, logs) to ``benchmarks/runs/`` (not committed).
+
+Usage:
+  python benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --runs trmrl:0,1,2 mlp:0,1,2 oracle:0,1,2 rl2:0 \\
+      --ood "velocity_range:(3,4)" --output benchmarks/results/halfcheetahvel.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+import yaml
+
+import sb3_trmrl
+from sb3_trmrl.evaluation import evaluate_meta
+from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
+from sb3_trmrl.training import ALGOS, Run, train
+
+RUNS = Path("benchmarks/runs")
+
+
+def _finished(folder: Path, budget: int) -> bool:
+    config = folder / "config.yml"
+    if not (folder / "model.zip").exists() or not config.exists():
+        return False
+    with open(config) as file:
+        return int(yaml.safe_load(file)["n_timesteps"]) >= budget
+
+
+def _evaluate(folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, features: bool) -> Any:
+    with open(folder / "config.yml") as file:
+        saved = yaml.safe_load(file)
+    run = Run(env_id, saved["method"], saved["algo"], saved["hyperparams"], saved["seed"], folder)
+    model = ALGOS[saved["algo"]].load(folder / "model.zip", device="cpu")
+    stats = folder / "vecnormalize.pkl"
+    return evaluate_meta(
+        model,
+        env_id,
+        n_tasks=20,
+        n_episodes=6,
+        split="test",
+        deterministic=True,
+        seed=0,
+        env_kwargs=env_kwargs,
+        normalization=str(stats) if stats.exists() else None,
+        record_features=features,
+        wrapper_class=run.wrapper_class(),
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("env_id")
+    parser.add_argument("--budget", type=int, required=True, help="env steps per run")
+    parser.add_argument("--runs", nargs="+", required=True, help="method:seed,seed,... (methods: trmrl, mlp, oracle, rl2)")
+    parser.add_argument("--ood", default=None, help="OOD env kwargs, key:value (e.g. velocity_range:(3,4))")
+    parser.add_argument("--output", required=True)
+    parser.add_argument("--eval-only", action="store_true", help="evaluate the finished runs, train nothing")
+    args = parser.parse_args()
+    ood = None
+    if args.ood:
+        key, _, value = args.ood.partition(":")
+        ood = {key: ast.literal_eval(value)}
+    runs = [(method, int(seed)) for spec in args.runs for method, seeds in [spec.split(":")] for seed in seeds.split(",")]
+    wall: dict[str, float] = {}
+    for method, seed in runs:
+        folder = RUNS / method / f"{args.env_id}_{seed}"
+        if args.eval_only or _finished(folder, args.budget):
+            continue
+        start = time.perf_counter()
+        resume = any((folder / "checkpoints").glob("rl_model_*_steps.zip"))
+        print(f"== {method} seed {seed}: {'resuming' if resume else 'training'} to {args.budget} steps", flush=True)
+        train(
+            args.env_id,
+            method=method,
+            seed=seed,
+            n_timesteps=args.budget,
+            log_folder=RUNS,
+            save_freq=100_000,
+            resume=resume,
+            progress_bar=False,
+            verbose=0,
+            meta_eval_freq=max(args.budget // 20, 1),
+            device="cpu",
+        )
+        wall[f"{method}:{seed}"] = time.perf_counter() - start
+
+    methods: dict[str, Any] = {}
+    adaptation, online = {}, {}
+    for method, seed in runs:
+        folder = RUNS / method / f"{args.env_id}_{seed}"
+        if not _finished(folder, args.budget):
+            print(f"-- {method} seed {seed} not finished: left out of the results", flush=True)
+            continue
+        result = _evaluate(folder, args.env_id, None, features=method == "trmrl" and seed == runs[0][1])
+        entry = methods.setdefault(method, {"seeds": [], "meta_test_returns": [], "meta_test_success": [], "ood_returns": []})
+        entry["seeds"].append(seed)
+        entry["meta_test_returns"].append(result.returns_per_episode)
+        if result.success_per_episode is not None:
+            entry["meta_test_success"].append(result.success_per_episode)
+        if ood is not None:
+            entry["ood_returns"].append(_evaluate(folder, args.env_id, ood, features=False).returns_per_episode)
+        label = f"{method} seed {seed}"
+        adaptation[label], online[label] = result.to_dict(), result.to_dict()
+        if result.features is not None and result.feature_tasks is not None:
+            key, values = task_scalar(result.per_task)
+            plot_working_memory_pca(
+                result.features, result.feature_tasks, values, Path(args.output).with_suffix(".pca.png"), key
+            )
+    output = Path(args.output)
+    previous = json.loads(output.read_text()) if output.exists() else {}
+    wall_time = {**previous.get("wall_time_s", {}), **wall}
+    report = {
+        "env_id": args.env_id,
+        "budget_steps": args.budget,
+        "protocol": "20 held-out tasks x 6 sequential episodes, deterministic actions, frozen parameters, seed 0",
+        "commands": "python " + " ".join(sys.argv),
+        "wall_time_s": wall_time,
+        "machine": f"{platform.machine()}, {th.get_num_threads()} torch threads, torch {th.__version__}, "
+        f"sb3_trmrl {sb3_trmrl.__version__}",
+        "methods": {m: {k: v for k, v in e.items() if v or k == "seeds"} for m, e in methods.items()},
+        "summary": {
+            m: {
+                "episode_1_mean": float(np.mean([r[0] for r in e["meta_test_returns"]])),
+                "episodes_mean": float(np.mean(e["meta_test_returns"])),
+            }
+            for m, e in methods.items()
+        },
+    }
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(json.dumps(report, indent=2))
+    print(json.dumps(report["summary"], indent=2))
+    folders = [RUNS / m / f"{args.env_id}_{s}" for m, s in runs if _finished(RUNS / m / f"{args.env_id}_{s}", args.budget)]
+    labels = [f.parent.name for f in folders]
+    if folders:
+        plot_learning_curve(folders, output.with_suffix(".learning.png"), labels)
+        plot_adaptation(adaptation, output.with_suffix(".adaptation.png"))
+        plot_online_reward(online, output.with_suffix(".online.png"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,179 @@
+# RL² baseline: sb3-contrib RecurrentPPO (zoo algo ppo_lstm) over the same tokens [s_t, a_{t-1}, r_{t-1}, done_{t-1}],
+# one token per step (n_transitions 1) with memory across the whole trial (memory="trial"; the LSTM is reset only
+# at trial ends, which are the gymnasium episode ends). Same PPO settings and budgets as ppo.yml.
+
+
+TrMRL-PointGoal-v0:
+  n_envs: 8
+  n_timesteps: !!float 2e5
+  n_steps: 80
+  batch_size: 160
+  n_epochs: 10
+  learning_rate: !!float 0.0003
+  gamma: 0.95
+  gae_lambda: 0.95
+  policy: MlpLstmPolicy
+  env_kwargs:
+    n_transitions: 1
+    memory: trial
+  env_wrapper:
+    - sb3_trmrl.wrappers.CurrentTokenWrapper
+  policy_kwargs: "dict(lstm_hidden_size=256, ortho_init=False)"
+
+TrMRL-HalfCheetahVel-v0:
+  n_envs: 8
+  n_timesteps: !!float 2e6
+  n_steps: 400
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: !!float 0.0003
+  gamma: 0.9
+  gae_lambda: 0.8
+  clip_range: 0.2
+  normalize: "dict(norm_obs=True, norm_reward=True)"
+  policy: MlpLstmPolicy
+  env_kwargs:
+    n_transitions: 1
+    memory: trial
+  env_wrapper:
+    - sb3_trmrl.wrappers.CurrentTokenWrapper
+  policy_kwargs: "dict(lstm_hidden_size=256, ortho_init=False)"
+
+TrMRL-HalfCheetahDir-v0:
+  n_envs: 8
+  n_timesteps: !!float 2e6
+  n_steps: 400
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: !!float 0.0003
+  gamma: 0.9
+  gae_lambda: 0.8
+  clip_range: 0.2
+  normalize: "dict(norm_obs=True, norm_reward=True)"
+  policy: MlpLstmPolicy
+  env_kwargs:
+    n_transitions: 1
+    memory: trial
+  env_wrapper:
+    - sb3_trmrl.wrappers.CurrentTokenWrapper
+  policy_kwargs: "dict(lstm_hidden_size=256, ortho_init=False)"
+
+TrMRL-AntDir-v0:
+  n_envs: 8
+  n_timesteps: !!float 2e6
+  n_steps: 400
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: !!float 0.0003
+  gamma: 0.92
+  gae_lambda: 0.8
+  clip_range: 0.2
+  normalize: "dict(norm_obs=True, norm_reward=True)"
+  policy: MlpLstmPolicy
+  env_kwargs:
+    n_transitions: 1
+    memory: trial
+  env_wrapper:
+    - sb3_trmrl.wrappers.CurrentTokenWrapper
+  policy_kwargs: "dict(lstm_hidden_size=256, ortho_init=False)"
+
+TrMRL-ML1-Reach-v0:
+  n_envs: 4
+  n_timesteps: !!float 5e6
+  n_steps: 5000
+  batch_size: 500
+  n_epochs: 10
+  learning_rate: !!float 0.0003
+  gamma: 0.9
+  gae_lambda: 0.95
+  clip_range: 0.2
+  normalize: "dict(norm_obs=True, norm_reward=True)"
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
+  policy: MlpLstmPolicy
+  env_kwargs:
+    n_transitions: 1
+    memory: trial
+  env_wrapper:
+    - sb3_trmrl.wrappers.CurrentTokenWrapper
+  policy_kwargs: "dict(lstm_hidden_size=256, ortho_init=False)"
+
+TrMRL-ML1-Push-v0:
+  n_envs: 4
+  n_timesteps: !!float 5e6
+  n_steps: 5000
+  batch_size: 500
+  n_epochs: 10
+  learning_rate: !!float 0.0003
+  gamma: 0.9
+  gae_lambda: 0.95
+  clip_range: 0.2
+  normalize: "dict(norm_obs=True, norm_reward=True)"
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
+  policy: MlpLstmPolicy
+  env_kwargs:
+    n_transitions: 1
+    memory: trial
+  env_wrapper:
+    - sb3_trmrl.wrappers.CurrentTokenWrapper
+  policy_kwargs: "dict(lstm_hidden_size=256, ortho_init=False)"
+
+TrMRL-ML1-PickPlace-v0:
+  n_envs: 4
+  n_timesteps: !!float 5e6
+  n_steps: 5000
+  batch_size: 500
+  n_epochs: 10
+  learning_rate: !!float 0.0003
+  gamma: 0.9
+  gae_lambda: 0.95
+  clip_range: 0.2
+  normalize: "dict(norm_obs=True, norm_reward=True)"
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
+  policy: MlpLstmPolicy
+  env_kwargs:
+    n_transitions: 1
+    memory: trial
+  env_wrapper:
+    - sb3_trmrl.wrappers.CurrentTokenWrapper
+  policy_kwargs: "dict(lstm_hidden_size=256, ortho_init=False)"
+
+TrMRL-ML1-v0:
+  n_envs: 4
+  n_timesteps: !!float 5e6
+  n_steps: 5000
+  batch_size: 500
+  n_epochs: 10
+  learning_rate: !!float 0.0003
+  gamma: 0.9
+  gae_lambda: 0.95
+  clip_range: 0.2
+  normalize: "dict(norm_obs=True, norm_reward=True)"
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
+  policy: MlpLstmPolicy
+  env_kwargs:
+    task_name: door-open-v3
+    n_transitions: 1
+    memory: trial
+  env_wrapper:
+    - sb3_trmrl.wrappers.CurrentTokenWrapper
+  policy_kwargs: "dict(lstm_hidden_size=256, ortho_init=False)"
+
+TrMRL-ML45-v0:
+  n_envs: 9
+  n_timesteps: !!float 2e7
+  n_steps: 5000
+  batch_size: 500
+  n_epochs: 10
+  learning_rate: !!float 0.0003
+  gamma: 0.9
+  gae_lambda: 0.95
+  clip_range: 0.2
+  normalize: "dict(norm_obs=True, norm_reward=True)"
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
+  policy: MlpLstmPolicy
+  env_kwargs:
+    n_transitions: 1
+    memory: trial
+  env_wrapper:
+    - sb3_trmrl.wrappers.CurrentTokenWrapper
+  policy_kwargs: "dict(lstm_hidden_size=256, ortho_init=False)"
