@@ -32,15 +32,17 @@ def _key_values(pairs: list[str] | None) -> dict[str, Any]:
     return result
 
 
-def _load_model(path: str, device: str) -> Any:
+def _load_model(path: str, algo: str | None, device: str) -> Any:
     from sb3_trmrl.training import ALGOS
 
+    if algo is not None:
+        return ALGOS[algo].load(path, device=device)
     errors = []
-    for algo in ALGOS.values():
+    for candidate in ALGOS.values():
         try:
-            return algo.load(path, device=device)
-        except (ValueError, KeyError, TypeError) as error:  # wrong algorithm class for this zip
-            errors.append(f"{algo.__name__}: {error}")
+            return candidate.load(path, device=device)
+        except Exception as error:  # not this algorithm's zip: try the next one
+            errors.append(f"{candidate.__name__}: {error}")
     raise SystemExit(f"Could not load {path!r}: " + "; ".join(errors))
 
 
@@ -53,15 +55,18 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
         raise SystemExit(f"No model at {str(model_path)!r}")
     folder = model_path.parent
     stats = Path(args.vecnormalize) if args.vecnormalize else folder / "vecnormalize.pkl"
-    wrapper_class = None
+    algo, wrapper_class, env_kwargs = None, None, {}
     config = folder / "config.yml"
-    if config.exists():  # a run folder: evaluate through the same observation wrapper
+    if config.exists():  # a run folder: evaluate with the run's algorithm, observation wrapper and env kwargs
         import yaml
 
         with open(config) as file:
             saved = yaml.safe_load(file)
-        wrapper_class = Run(saved["env_id"], saved["method"], saved["algo"], saved["hyperparams"], 0, folder).wrapper_class()
-    model = _load_model(str(model_path), args.device)
+        run = Run(saved["env_id"], saved["method"], saved["algo"], saved["hyperparams"], saved["seed"], folder)
+        algo, wrapper_class = run.algo, run.wrapper_class()
+        owned = ("split", "task_index", "episodes_per_trial")
+        env_kwargs = {k: v for k, v in (run.hyperparams.get("env_kwargs") or {}).items() if k not in owned}
+    model = _load_model(str(model_path), algo, args.device)
     start = time.perf_counter()
     result = evaluate_meta(
         model,
@@ -71,7 +76,7 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
         split=args.split,
         deterministic=not args.stochastic,
         seed=args.seed,
-        env_kwargs=_key_values(args.env_kwargs),
+        env_kwargs={**env_kwargs, **_key_values(args.env_kwargs)},
         normalization=str(stats) if stats.exists() else None,
         record_features=args.features,
         wrapper_class=wrapper_class,
@@ -162,7 +167,6 @@ def _main_job(args: argparse.Namespace) -> None:
 
 def _parser() -> argparse.ArgumentParser:
     from sb3_trmrl.training import METHODS
-    from sb3_trmrl.zoo import record_video
 
     parser = argparse.ArgumentParser(prog="sb3-trmrl", description="TrMRL meta-RL on Stable-Baselines3")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -204,9 +208,8 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("run", help="run folder (logs/<method>/<env_id>_<seed>)")
     plot.set_defaults(handler=_plot)
 
-    video = commands.add_parser("record-video", help="rl_zoo3.record_video with the TrMRL ids registered", add_help=False)
-    video.add_argument("zoo_args", nargs=argparse.REMAINDER, help="arguments of rl_zoo3.record_video")
-    video.set_defaults(handler=lambda args: record_video(args.zoo_args))
+    # Listed for --help; main() hands its arguments to rl_zoo3.record_video untouched.
+    commands.add_parser("record-video", help="rl_zoo3.record_video with the TrMRL ids registered (the zoo's arguments)")
 
     job = commands.add_parser("main", help="the README's main job: train + meta-evaluate + plot on the default task")
     job.add_argument("--env-id", default=MAIN_ENV_ID)
@@ -223,5 +226,11 @@ def main(argv: list[str] | None = None) -> None:
     """Entry point of ``sb3-trmrl`` and ``python -m sb3_trmrl``."""
     import sb3_trmrl  # noqa: F401  (registers the env ids and the policy alias)
 
-    args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["record-video"]:  # everything after it belongs to the zoo's own parser
+        from sb3_trmrl.zoo import record_video
+
+        record_video(argv[1:])
+        return
+    args = _parser().parse_args(argv)
     args.handler(args)

@@ -107,3 +107,33 @@ def test_cli_train_evaluate_plot(tmp_path, capsys):
 def test_python_m_entry_point():
     out = subprocess.run([sys.executable, "-m", "sb3_trmrl", "--help"], capture_output=True, text=True, check=True)
     assert "train" in out.stdout and "evaluate" in out.stdout
+
+
+@pytest.mark.parametrize(
+    ("method", "policy_kwargs"),
+    [("mlp", "dict(net_arch=[16])"), ("oracle", "dict(net_arch=[16])"), ("rl2", "dict(lstm_hidden_size=8, net_arch=[8])")],
+)
+def test_baseline_methods_train_and_evaluate(tmp_path, method, policy_kwargs):
+    overrides = {**TINY, "policy_kwargs": policy_kwargs}
+    params = [f"{key}:{value!r}" if isinstance(value, str) else f"{key}:{value}" for key, value in overrides.items()]
+    main(
+        [
+            "train",
+            ENV_ID,
+            "--method",
+            method,
+            "--timesteps",
+            "80",
+            "--log-folder",
+            str(tmp_path),
+            "--no-progress",
+            "--verbose",
+            "0",
+            "--params",
+            *params,
+        ]
+    )
+    folder = tmp_path / method / f"{ENV_ID}_0"
+    main(["evaluate", str(folder / "model.zip"), ENV_ID, "--n-tasks", "2", "--n-episodes", "2"])
+    result = json.load(open(folder / "meta_test.json"))
+    assert len(result["returns_per_episode"]) == 2
