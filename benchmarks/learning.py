@@ -27,7 +27,7 @@ import yaml
 import sb3_trmrl
 from sb3_trmrl.evaluation import evaluate_meta
 from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
-from sb3_trmrl.training import ALGOS, Run, train
+from sb3_trmrl.training import Run, train
 
 RUNS = Path("benchmarks/runs")
 
@@ -41,21 +41,14 @@ def _finished(folder: Path, budget: int) -> bool:
 
 
 def _evaluate(folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, features: bool) -> Any:
-    with open(folder / "config.yml") as file:
-        saved = yaml.safe_load(file)
-    run = Run(env_id, saved["method"], saved["algo"], saved["hyperparams"], saved["seed"], folder)
-    model = ALGOS[saved["algo"]].load(folder / "model.zip", device="cpu")
-    stats = folder / "vecnormalize.pkl"
+    run = Run.from_folder(folder)
     return evaluate_meta(
-        model,
+        run.load_model(device="cpu"),
         env_id,
         n_tasks=20,
         n_episodes=6,
-        split="test",
-        deterministic=True,
-        seed=0,
-        env_kwargs=env_kwargs,
-        normalization=str(stats) if stats.exists() else None,
+        env_kwargs={**run.eval_env_kwargs(), **(env_kwargs or {})},
+        normalization=run.normalization(),
         record_features=features,
         wrapper_class=run.wrapper_class(),
     )

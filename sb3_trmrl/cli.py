@@ -32,11 +32,10 @@ def _key_values(pairs: list[str] | None) -> dict[str, Any]:
     return result
 
 
-def _load_model(path: str, algo: str | None, device: str) -> Any:
+def _load_any(path: str, device: str) -> Any:
+    """A model zip from outside a run folder: try each algorithm class."""
     from sb3_trmrl.training import ALGOS
 
-    if algo is not None:
-        return ALGOS[algo].load(path, device=device)
     errors = []
     for candidate in ALGOS.values():
         try:
@@ -55,18 +54,14 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
         raise SystemExit(f"No model at {str(model_path)!r}")
     folder = model_path.parent
     stats = Path(args.vecnormalize) if args.vecnormalize else folder / "vecnormalize.pkl"
-    algo, wrapper_class, env_kwargs = None, None, {}
-    config = folder / "config.yml"
-    if config.exists():  # a run folder: evaluate with the run's algorithm, observation wrapper and env kwargs
-        import yaml
-
-        with open(config) as file:
-            saved = yaml.safe_load(file)
-        run = Run(saved["env_id"], saved["method"], saved["algo"], saved["hyperparams"], saved["seed"], folder)
-        algo, wrapper_class = run.algo, run.wrapper_class()
-        owned = ("split", "task_index", "episodes_per_trial")
-        env_kwargs = {k: v for k, v in (run.hyperparams.get("env_kwargs") or {}).items() if k not in owned}
-    model = _load_model(str(model_path), algo, args.device)
+    env_kwargs: dict[str, Any] = {}
+    wrapper_class = None
+    if (folder / "config.yml").exists():  # a run folder: the run's algorithm, observation wrapper and env kwargs
+        run = Run.from_folder(folder)
+        model = run.load_model(model_path, args.device)
+        env_kwargs, wrapper_class = run.eval_env_kwargs(), run.wrapper_class()
+    else:
+        model = _load_any(str(model_path), args.device)
     start = time.perf_counter()
     result = evaluate_meta(
         model,

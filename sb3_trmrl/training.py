@@ -102,6 +102,37 @@ class Run:
     seed: int
     folder: Path
 
+    @classmethod
+    def from_folder(cls, folder: str | os.PathLike) -> Run:
+        """
+        The run saved in ``folder`` (its ``config.yml``).
+
+        :param folder: a run folder
+        """
+        folder = Path(folder)
+        with open(folder / "config.yml") as file:
+            saved = yaml.safe_load(file)
+        return cls(saved["env_id"], saved["method"], saved["algo"], saved["hyperparams"], saved["seed"], folder)
+
+    def load_model(self, path: str | os.PathLike | None = None, device: str = "auto") -> BaseAlgorithm:
+        """
+        Load the run's model (default: the final ``model.zip``) with its algorithm class.
+
+        :param path: a model zip of this run (a checkpoint, ``best/best_model.zip``)
+        :param device: torch device
+        """
+        return ALGOS[self.algo].load(Path(path) if path is not None else self.folder / "model.zip", device=device)
+
+    def eval_env_kwargs(self) -> dict[str, Any]:
+        """The run's env kwargs without the trial settings that the meta-evaluation sets itself."""
+        owned = ("split", "task_index", "episodes_per_trial")
+        return {key: value for key, value in (self.hyperparams.get("env_kwargs") or {}).items() if key not in owned}
+
+    def normalization(self) -> str | None:
+        """Path of the run's final VecNormalize stats, if it has them."""
+        path = self.folder / "vecnormalize.pkl"
+        return str(path) if path.exists() else None
+
     def wrapper_class(self) -> Callable[[gym.Env], gym.Env] | None:
         """The entry's ``env_wrapper``, parsed by the zoo's own ``get_wrapper_class``."""
         from rl_zoo3.utils import get_wrapper_class
