@@ -176,3 +176,20 @@ def test_missing_metaworld_names_the_extra(monkeypatch):
     monkeypatch.delitem(sys.modules, "sb3_trmrl.envs.metaworld")
     with pytest.raises(ImportError, match=r"pip install 'sb3_trmrl\[metaworld\]'"):
         importlib.import_module("sb3_trmrl.envs.metaworld")
+
+
+def test_metaworld_own_evaluator_drives_a_trmrl_model(tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_trmrl.metaworld_evaluation import evaluate_metaworld
+
+    venv = VecNormalize(make_vec_env("TrMRL-ML1-Reach-v0", n_envs=1), norm_obs_keys=["transitions"])
+    model = PPO("TrMRLPolicy", venv, n_steps=32, policy_kwargs={"preset": "paper_metaworld", "n_layers": 1})
+    venv.save(tmp_path / "vecnormalize.pkl")
+    result = evaluate_metaworld(
+        model, "reach-v3", num_episodes=1, meta_batch_size=2, normalization=str(tmp_path / "vecnormalize.pkl")
+    )
+    assert set(result["success_rate_per_task"]) == {"reach-v3"}
+    assert 0.0 <= result["mean_success_rate"] <= 1.0 and np.isfinite(result["mean_return"])

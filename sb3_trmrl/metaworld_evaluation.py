@@ -1,0 +1,110 @@
+"""MetaWorld's own evaluator (``metaworld.evaluation.evaluation``) driven by an sb3_trmrl model.
+
+MetaWorld's test envs with ``recurrent_info_in_obs=True`` (and raw rewards) observe exactly one TrMRL token,
+``[s_t, a_{t-1}, r_{t-1}, done_{t-1}]``; :class:`MetaWorldAgent` keeps each env's window of the last N of
+them (cleared when an episode ends, as in the paper's code) and asks the model for actions. The numbers
+are then MetaWorld's: success rate and returns per test task, with its terminate-on-success protocol.
+"""
+
+from __future__ import annotations
+
+import pickle
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, check_window_space
+
+__all__ = ["MetaWorldAgent", "evaluate_metaworld"]
+
+
+class MetaWorldAgent:
+    """
+    ``metaworld.evaluation.Agent`` (``eval_action`` / ``reset``) around a model trained on a ``TrMRL-ML*`` id.
+
+    :param model: the trained model (window observation space)
+    :param n_envs: number of MetaWorld envs evaluated side by side
+    :param normalization: the training ``VecNormalize`` stats (a path or the object), if the model used them
+    :param deterministic: use the mean action
+    """
+
+    def __init__(
+        self, model: BaseAlgorithm, n_envs: int, normalization: VecNormalize | str | None = None, deterministic: bool = True
+    ) -> None:
+        self.model, self.deterministic = model, deterministic
+        self.n_transitions, self.token_dim = check_window_space(model.observation_space)
+        if isinstance(normalization, str):
+            with open(normalization, "rb") as file:  # VecNormalize.load without a venv: only normalize_obs is needed
+                normalization = pickle.load(file)
+        self.normalization: VecNormalize | None = normalization  # type: ignore[assignment]
+        self._tokens = np.zeros((n_envs, self.n_transitions, self.token_dim), dtype=np.float32)
+        self._n_valid = np.zeros(n_envs, dtype=np.int64)
+
+    def reset(self, env_mask: np.ndarray) -> None:
+        """Clear the windows of the envs whose episode ended (``env_mask`` True)."""
+        self._tokens[env_mask] = 0.0
+        self._n_valid[env_mask] = 0
+
+    def eval_action(self, observations: np.ndarray) -> np.ndarray:
+        """Push the current tokens and return the model's actions, ``(n_envs, 4)``."""
+        tokens = np.asarray(observations, dtype=np.float32)
+        if tokens.shape[1] != self.token_dim:
+            raise ValueError(
+                f"MetaWorld observations have {tokens.shape[1]} dims but the model's tokens {self.token_dim}: build the envs "
+                "with recurrent_info_in_obs=True and normalize_reward_in_recurrent_info=False"
+            )
+        full = self._n_valid >= self.n_transitions
+        self._tokens[full, :-1] = self._tokens[full, 1:]
+        rows = np.minimum(self._n_valid, self.n_transitions - 1)
+        self._tokens[np.arange(len(tokens)), rows] = tokens
+        self._n_valid = np.minimum(self._n_valid + 1, self.n_transitions)
+        window = {
+            TRANSITIONS_KEY: self._tokens.copy(),
+            MASK_KEY: (np.arange(self.n_transitions) < self._n_valid[:, None]).astype(np.float32),
+        }
+        if self.normalization is not None:
+            window = self.normalization.normalize_obs(window)  # type: ignore[assignment]
+        actions, _ = self.model.predict(window, deterministic=self.deterministic)  # type: ignore[arg-type]
+        return actions
+
+
+def evaluate_metaworld(
+    model: BaseAlgorithm,
+    name: str,
+    num_episodes: int = 50,
+    meta_batch_size: int | None = None,
+    seed: int = 0,
+    normalization: VecNormalize | str | None = None,
+) -> dict[str, Any]:
+    """
+    MetaWorld's ``evaluation`` on the held-out test tasks of ML1 ``name`` (e.g. ``"reach-v3"``) or ``"ML45"``.
+
+    :param model: a model trained on ``TrMRL-ML1-*`` / ``TrMRL-ML45-v0`` (default ``benchmark_seed`` 0 = ``seed``)
+    :param name: an ML1 task name or ``"ML45"``
+    :param num_episodes: episodes per test task class
+    :param meta_batch_size: number of envs (default: 10 for ML1, 5 for ML45; must divide into the classes)
+    :param seed: MetaWorld's benchmark and env seed (the goals of ``metaworld.ML1(name, seed)``)
+    :param normalization: the training ``VecNormalize`` stats, if any
+    :return: ``{"mean_success_rate", "mean_return", "success_rate_per_task", "returns_per_task"}``
+    """
+    import metaworld
+    from metaworld.evaluation import evaluation
+
+    meta_batch_size = meta_batch_size or (5 if name == "ML45" else 10)
+    envs: Any = metaworld.make_ml_envs_test(
+        name, seed=seed, meta_batch_size=meta_batch_size, recurrent_info_in_obs=True, normalize_reward_in_recurrent_info=False
+    )
+    try:
+        envs.call("sample_tasks")  # the pseudorandom task selector sets its tasks only then
+        agent = MetaWorldAgent(model, envs.num_envs, normalization)
+        success, mean_return, success_per_task, returns = evaluation(agent, envs, num_episodes=num_episodes)
+    finally:
+        envs.close()
+    return {
+        "mean_success_rate": success,
+        "mean_return": mean_return,
+        "success_rate_per_task": success_per_task,
+        "returns_per_task": returns,
+    }
