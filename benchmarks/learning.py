@@ -100,6 +100,8 @@ def main() -> None:
             continue
         result = _evaluate(folder, args.env_id, None, features=method == "trmrl" and seed == runs[0][1])
         entry = methods.setdefault(method, {"seeds": [], "meta_test_returns": [], "meta_test_success": [], "ood_returns": []})
+        if not entry["seeds"]:  # the online-adaptation curve (reward per timestep) of the method's first seed
+            entry["reward_per_step_first_seed"] = result.to_dict()["reward_per_step"]
         entry["seeds"].append(seed)
         entry["meta_test_returns"].append(result.returns_per_episode)
         if result.success_per_episode is not None:

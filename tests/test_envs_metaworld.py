@@ -38,14 +38,23 @@ def _run_trial(env: gym.Env, seed: int) -> tuple[list[dict], bool]:
             return infos, terminated
 
 
-def test_ml1_reach_passes_checkers():
-    env = gym.make("TrMRL-ML1-Reach-v0")
+@pytest.mark.parametrize(
+    ("env_id", "kwargs", "task_name"),
+    [
+        ("TrMRL-ML1-Reach-v0", {}, "reach-v3"),
+        ("TrMRL-ML1-Push-v0", {}, "push-v3"),
+        ("TrMRL-ML1-PickPlace-v0", {}, "pick-place-v3"),
+        ("TrMRL-ML1-v0", {"task_name": "door-open-v3"}, "door-open-v3"),
+    ],
+)
+def test_ml1_ids_pass_checkers(env_id, kwargs, task_name):
+    env = gym.make(env_id, **kwargs)
     sb3_check_env(env, warn=True)
     gym_check_env(env, skip_render_check=True)
     obs, info = env.reset(seed=0)
     assert obs["transitions"].shape == (5, 45) and obs["transitions"].dtype == np.float32
     assert obs["mask"].tolist() == [1.0, 0.0, 0.0, 0.0, 0.0]
-    assert info["task"]["task_name"] == "reach-v3" and info["task"]["split"] == "train"
+    assert info["task"]["task_name"] == task_name and info["task"]["split"] == "train"
     assert json.loads(json.dumps(info["task"])) == info["task"]
     env.close()
 
@@ -160,6 +169,8 @@ def test_ml45_classes_and_one_step():
     assert len(train_names) == 45 and len(test_names) == 5 and not train_names & test_names
     assert len(sampler.tasks("train")) == 45 * 50 and len(sampler.tasks("test")) == 5 * 50
     wrapped = gym.make("TrMRL-ML45-v0", split="test", task_index=100)
+    sb3_check_env(wrapped, warn=True)
+    gym_check_env(wrapped, skip_render_check=True)
     obs, info = wrapped.reset(seed=0)
     assert info["task"]["task_name"] in test_names and obs["transitions"].shape == (5, 45)
     obs, reward, terminated, truncated, info = wrapped.step(wrapped.action_space.sample())

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_trmrl import CurrentTokenWrapper
@@ -70,10 +71,12 @@ def test_callback_logs_and_keeps_best(tmp_path):
     callback = MetaEvalCallback(
         ENV_ID, eval_freq=40, n_tasks=2, n_episodes=2, best_model_save_path=str(tmp_path), log_path=str(tmp_path / "log.jsonl")
     )
+    model.set_logger(configure(str(tmp_path / "logs"), ["csv"]))
     model.learn(160, callback=callback)
     records = [json.loads(line) for line in open(tmp_path / "log.jsonl")]
     assert [r["timesteps"] for r in records] == [80, 160]
     assert (tmp_path / "best_model.zip").exists() and (tmp_path / "best_model_vecnormalize.pkl").exists()
-    assert "meta_test/return_ep2" in model.logger.name_to_value or callback.last_result is not None
+    header = open(tmp_path / "logs" / "progress.csv").readline().strip().split(",")
+    assert {"meta_test/return_ep1", "meta_test/return_ep2"} <= set(header)
     resumed = MetaEvalCallback(ENV_ID, log_path=str(tmp_path / "log.jsonl"))
     assert resumed.best_score == max(r["score"] for r in records)

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
-from stable_baselines3 import A2C, PPO
+from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecNormalize
@@ -40,7 +40,6 @@ def test_alias_and_defaults():
     assert extractor.layers[0].linear1.out_features == 512 and extractor.layers[0].attention.n_heads == 16
     assert isinstance(model.policy.vf_features_extractor, CurrentTokenExtractor)
     assert model.policy.log_std.exp().tolist() == pytest.approx([1.0, 1.0])
-    assert "TrMRLPolicy" not in A2C.policy_aliases or A2C.policy_aliases["TrMRLPolicy"] is TrMRLPolicy
 
 
 @pytest.mark.parametrize("preset", sorted(PRESETS))

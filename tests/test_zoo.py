@@ -42,7 +42,7 @@ def test_zoo_train_enjoy_and_record_video(tmp_path):
     model = tmp_path / "logs" / "ppo" / f"{ENV_ID}_1" / f"{ENV_ID}.zip"
     assert model.exists()
     out = _run("-m", "rl_zoo3.enjoy", *common, "-f", "logs", "--no-render", "-n", "100", cwd=tmp_path)
-    assert "Atari" not in out  # enjoy ran its loop (it needs `requests`, which the zoo extra declares)
+    assert "Episode Length 40" in out  # two whole 40-step trials (enjoy needs `requests`: our zoo extra declares it)
     _run(
         "-m",
         "sb3_trmrl",
