@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # The learning benchmarks of the README's results table, in the order they were run. Each line is
-# resumable: re-running it skips finished runs and continues interrupted ones from their checkpoints.
+# resumable: re-running it skips finished runs and continues interrupted ones from their checkpoints;
+# each line rewrites its JSON from every finished run it lists.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
+CHEETAH=(TrMRL-HalfCheetahVel-v0 --budget 2000000 --ood "velocity_range:(3,4)" --output benchmarks/results/halfcheetahvel.json)
+$PY benchmarks/learning.py TrMRL-PointGoal-v0 --budget 200000 --runs trmrl:0 mlp:0 --output benchmarks/results/pointgoal.json
+$PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0 mlp:0 oracle:0
+$PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1 mlp:0,1 oracle:0,1
+$PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1,2 mlp:0,1,2 oracle:0,1,2
 $PY benchmarks/learning.py TrMRL-PointGoal-v0 --budget 200000 --runs trmrl:0 mlp:0 rl2:0 --output benchmarks/results/pointgoal.json
-$PY benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --runs trmrl:0 mlp:0 oracle:0 \
-    --ood "velocity_range:(3,4)" --output benchmarks/results/halfcheetahvel.json
-$PY benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --runs trmrl:0,1 mlp:0,1 oracle:0,1 \
-    --ood "velocity_range:(3,4)" --output benchmarks/results/halfcheetahvel.json
-$PY benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --runs trmrl:0,1,2 mlp:0,1,2 oracle:0,1,2 rl2:0 \
-    --ood "velocity_range:(3,4)" --output benchmarks/results/halfcheetahvel.json
+$PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1,2 mlp:0,1,2 oracle:0,1,2 rl2:0

@@ -22,7 +22,7 @@ TrMRL-HalfCheetahVel-v0: &cheetah
   n_envs: 8
   n_timesteps: !!float 2e6
   n_steps: 400             # one 2 x 200-step trial per env
-  batch_size: 256
+  batch_size: 400
   n_epochs: 10
   learning_rate: !!float 3e-4
   gamma: 0.9               # paper

@@ -1,13 +1,15 @@
 # RL² baseline: sb3-contrib RecurrentPPO (zoo algo ppo_lstm) over the same tokens [s_t, a_{t-1}, r_{t-1}, done_{t-1}],
 # one token per step (n_transitions 1) with memory across the whole trial (memory="trial"; the LSTM is reset only
-# at trial ends, which are the gymnasium episode ends). Same PPO settings and budgets as ppo.yml.
+# at trial ends, which are the gymnasium episode ends). Same settings and budgets as ppo.yml, except one minibatch
+# per epoch (batch_size = n_steps * n_envs): RecurrentPPO's per-minibatch cost is a Python loop over time, so this
+# is ~4x faster for it (728 vs 168 steps/s on HalfCheetahVel, benchmarks/results/throughput.json).
 
 
 TrMRL-PointGoal-v0:
   n_envs: 8
   n_timesteps: !!float 2e5
   n_steps: 80
-  batch_size: 160
+  batch_size: 640            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.95
@@ -24,7 +26,7 @@ TrMRL-HalfCheetahVel-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   n_steps: 400
-  batch_size: 256
+  batch_size: 3200            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -43,7 +45,7 @@ TrMRL-HalfCheetahDir-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   n_steps: 400
-  batch_size: 256
+  batch_size: 3200            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -62,7 +64,7 @@ TrMRL-AntDir-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   n_steps: 400
-  batch_size: 256
+  batch_size: 3200            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.92
@@ -81,7 +83,7 @@ TrMRL-ML1-Reach-v0:
   n_envs: 4
   n_timesteps: !!float 5e6
   n_steps: 5000
-  batch_size: 500
+  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -101,7 +103,7 @@ TrMRL-ML1-Push-v0:
   n_envs: 4
   n_timesteps: !!float 5e6
   n_steps: 5000
-  batch_size: 500
+  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -121,7 +123,7 @@ TrMRL-ML1-PickPlace-v0:
   n_envs: 4
   n_timesteps: !!float 5e6
   n_steps: 5000
-  batch_size: 500
+  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -141,7 +143,7 @@ TrMRL-ML1-v0:
   n_envs: 4
   n_timesteps: !!float 5e6
   n_steps: 5000
-  batch_size: 500
+  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -162,7 +164,7 @@ TrMRL-ML45-v0:
   n_envs: 9
   n_timesteps: !!float 2e7
   n_steps: 5000
-  batch_size: 500
+  batch_size: 45000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9

@@ -19,7 +19,7 @@ TrMRL-HalfCheetahVel-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   n_steps: 400
-  batch_size: 256
+  batch_size: 400
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -34,7 +34,7 @@ TrMRL-HalfCheetahDir-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   n_steps: 400
-  batch_size: 256
+  batch_size: 400
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -49,7 +49,7 @@ TrMRL-AntDir-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   n_steps: 400
-  batch_size: 256
+  batch_size: 400
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.92
