@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import argparse
 import ast
+import csv
 import json
 import platform
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +54,17 @@ def _evaluate(folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, feat
     )
 
 
+def _wall_time(folder: Path) -> float:
+    """Training wall time of a run: the last ``time/time_elapsed`` of each of its progress*.csv segments."""
+    total = 0.0
+    for path in folder.glob("progress*.csv"):
+        with open(path) as file:
+            rows = list(csv.DictReader(file))
+        elapsed = [float(row["time/time_elapsed"]) for row in rows if row.get("time/time_elapsed")]
+        total += max(elapsed, default=0.0)
+    return total
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("env_id")
@@ -68,12 +79,10 @@ def main() -> None:
         key, _, value = args.ood.partition(":")
         ood = {key: ast.literal_eval(value)}
     runs = [(method, int(seed)) for spec in args.runs for method, seeds in [spec.split(":")] for seed in seeds.split(",")]
-    wall: dict[str, float] = {}
     for method, seed in runs:
         folder = RUNS / method / f"{args.env_id}_{seed}"
         if args.eval_only or _finished(folder, args.budget):
             continue
-        start = time.perf_counter()
         resume = any((folder / "checkpoints").glob("rl_model_*_steps.zip"))
         print(f"== {method} seed {seed}: {'resuming' if resume else 'training'} to {args.budget} steps", flush=True)
         train(
@@ -89,7 +98,6 @@ def main() -> None:
             meta_eval_freq=max(args.budget // 20, 1),
             device="cpu",
         )
-        wall[f"{method}:{seed}"] = time.perf_counter() - start
 
     methods: dict[str, Any] = {}
     adaptation, online = {}, {}
@@ -116,13 +124,18 @@ def main() -> None:
                 result.features, result.feature_tasks, values, Path(args.output).with_suffix(".pca.png"), key
             )
     output = Path(args.output)
-    previous = json.loads(output.read_text()) if output.exists() else {}
-    wall_time = {**previous.get("wall_time_s", {}), **wall}
+    wall_time = {
+        f"{m}:{s}": _wall_time(RUNS / m / f"{args.env_id}_{s}")
+        for m, s in runs
+        if _finished(RUNS / m / f"{args.env_id}_{s}", args.budget)
+    }
     report = {
         "env_id": args.env_id,
         "budget_steps": args.budget,
         "protocol": "20 held-out tasks x 6 sequential episodes, deterministic actions, frozen parameters, seed 0",
-        "commands": "python " + " ".join(sys.argv),
+        "commands": "python "
+        + " ".join(a for a in sys.argv if a != "--eval-only")
+        + "  (all runs: benchmarks/run_learning.sh)",
         "wall_time_s": wall_time,
         "machine": f"{platform.machine()}, {th.get_num_threads()} torch threads, torch {th.__version__}, "
         f"sb3_trmrl {sb3_trmrl.__version__}",
