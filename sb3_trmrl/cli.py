@@ -52,14 +52,15 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
     model_path = Path(args.model)
     if not model_path.exists():
         raise SystemExit(f"No model at {str(model_path)!r}")
-    folder = model_path.parent
-    stats = Path(args.vecnormalize) if args.vecnormalize else folder / "vecnormalize.pkl"
+    if args.vecnormalize and not Path(args.vecnormalize).exists():
+        raise SystemExit(f"No VecNormalize stats at {args.vecnormalize!r}")
     env_kwargs: dict[str, Any] = {}
-    wrapper_class = None
-    if (folder / "config.yml").exists():  # a run folder: the run's algorithm, observation wrapper and env kwargs
-        run = Run.from_folder(folder)
+    wrapper_class, stats = None, args.vecnormalize
+    run = Run.of_model(model_path)
+    if run is not None:  # from a run folder: the run's algorithm, observation wrapper, env kwargs and stats
         model = run.load_model(model_path, args.device)
         env_kwargs, wrapper_class = run.eval_env_kwargs(), run.wrapper_class()
+        stats = stats or run.normalization(model_path)
     else:
         model = _load_any(str(model_path), args.device)
     start = time.perf_counter()
@@ -72,13 +73,13 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
         deterministic=not args.stochastic,
         seed=args.seed,
         env_kwargs={**env_kwargs, **_key_values(args.env_kwargs)},
-        normalization=str(stats) if stats.exists() else None,
+        normalization=stats,
         record_features=args.features,
         wrapper_class=wrapper_class,
     )
     print(result.table())
     print(f"({time.perf_counter() - start:.1f} s)")
-    output = Path(args.output) if args.output else folder / "meta_test.json"
+    output = Path(args.output) if args.output else model_path.parent / "meta_test.json"
     with open(output, "w") as file:
         json.dump(result.to_dict(), file, indent=2)
     print(f"Wrote {output}")

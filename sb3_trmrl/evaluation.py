@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import importlib
 import json
 import os
 from collections.abc import Callable
@@ -19,7 +20,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize, 
 
 from sb3_trmrl.envs.tasks import SPLITS, check_choice, check_positive_int
 
-__all__ = ["MetaEvalCallback", "MetaEvalResult", "evaluate_meta", "make_eval_vec_env"]
+__all__ = ["MetaEvalCallback", "MetaEvalResult", "check_env_id", "evaluate_meta", "make_eval_vec_env", "spread_indices"]
 
 
 @dataclass
@@ -75,10 +76,30 @@ class MetaEvalResult:
         return "\n".join(lines)
 
 
-def _check_env_id(env_id: str) -> None:
-    if env_id not in gym.registry:
+def check_env_id(env_id: str) -> None:
+    """
+    Raise a ``ValueError`` listing the TrMRL ids when ``env_id`` (``"id"`` or ``"module:id"``) is not registered.
+
+    :param env_id: the env id
+    """
+    module, _, name = env_id.rpartition(":")
+    if module:  # gymnasium's "module:id" form imports the module first
+        importlib.import_module(module)
+    if name not in gym.registry:
         trmrl_ids = sorted(name for name in gym.registry if name.startswith("TrMRL-"))
         raise ValueError(f"Unknown env id {env_id!r}; the registered TrMRL ids are {trmrl_ids!r}")
+
+
+def spread_indices(n_available: int, n_tasks: int) -> list[int]:
+    """
+    ``n_tasks`` task indices spread evenly over a list of ``n_available`` tasks (cycling when there are fewer).
+
+    >>> spread_indices(20, 5), spread_indices(2, 5)
+    ([2, 6, 10, 14, 18], [0, 1, 0, 1, 0])
+    """
+    if n_tasks >= n_available:
+        return [k % n_available for k in range(n_tasks)]
+    return [int((k + 0.5) * n_available / n_tasks) for k in range(n_tasks)]
 
 
 def make_eval_vec_env(
@@ -90,7 +111,10 @@ def make_eval_vec_env(
     wrapper_class: Callable[[gym.Env], gym.Env] | None = None,
 ) -> DummyVecEnv:
     """
-    One env per held-out task (env k always plays task k), each trial ``n_episodes`` long.
+    One env per task, each trial ``n_episodes`` long. With a finite task list (every test split), env k always
+    plays the k-th of ``n_tasks`` tasks spread evenly over the list (:func:`spread_indices`, so a few tasks
+    still cover the distribution, and ML45's classes); a continuous train split draws each env's tasks from
+    its own seed.
 
     :param env_id: a ``TrMRL-*`` id
     :param n_tasks: number of tasks
@@ -100,7 +124,7 @@ def make_eval_vec_env(
     :param wrapper_class: wrapper applied to each env (a baseline's observation wrapper), or None
     :return: the vectorised envs
     """
-    _check_env_id(env_id)
+    check_env_id(env_id)
     check_positive_int("n_tasks", n_tasks)
     check_positive_int("n_episodes", n_episodes)
     check_choice("split", split, SPLITS)
@@ -109,14 +133,18 @@ def make_eval_vec_env(
         if owned in kwargs:
             raise ValueError(f"evaluate_meta sets {owned!r} itself; got env_kwargs[{owned!r}]={kwargs[owned]!r}")
 
-    def make(task_index: int) -> Callable[[], gym.Env]:
+    def make(task_index: int | None) -> Callable[[], gym.Env]:
         def factory() -> gym.Env:
             env = gym.make(env_id, split=split, task_index=task_index, episodes_per_trial=n_episodes, **kwargs)
             return env if wrapper_class is None else wrapper_class(env)
 
         return factory
 
-    return DummyVecEnv([make(k) for k in range(n_tasks)])
+    probe = gym.make(env_id, **kwargs)
+    tasks = probe.get_wrapper_attr("task_sampler").tasks(split)
+    probe.close()
+    indices: list[int | None] = [None] * n_tasks if tasks is None else list(spread_indices(len(tasks), n_tasks))
+    return DummyVecEnv([make(index) for index in indices])
 
 
 def evaluate_meta(
@@ -136,8 +164,9 @@ def evaluate_meta(
     The paper's meta-test protocol: for each of ``n_tasks`` held-out tasks, one trial of ``n_episodes``
     sequential episodes with frozen parameters (reference §5: 20 tasks × 6 episodes, deterministic).
 
-    Tasks run side by side in one ``DummyVecEnv`` (env k plays the k-th held-out task), so the policy sees
-    one batch per step. Same seed → same numbers.
+    Tasks run side by side in one ``DummyVecEnv`` (see :func:`make_eval_vec_env` for which tasks), so the
+    policy sees one batch per step. Same seed → same numbers, stochastic actions included (they are drawn
+    from a forked torch RNG seeded with ``seed``, which leaves the caller's RNG untouched).
 
     :param model: a trained SB3 model (TrMRLPolicy or a baseline whose observation space matches the env)
     :param env_id: a ``TrMRL-*`` id
@@ -148,7 +177,8 @@ def evaluate_meta(
     :param seed: seed of the envs (task k gets ``seed + k``)
     :param env_kwargs: extra env kwargs, e.g. ``{"velocity_range": (3, 4)}`` for HalfCheetahVel's OOD test
     :param normalization: the training ``VecNormalize`` (or a path to its saved stats), if the model used one
-    :param record_features: also return the policy's current-token features (for the working-memory PCA)
+    :param record_features: also return the policy's features of each observation (TrMRL: the current token's
+        transformer output, for the working-memory PCA; an MLP baseline's are its flattened input)
     :param wrapper_class: the observation wrapper the model was trained with (baselines), or None
     :return: the per-episode and per-step results
     """
@@ -161,6 +191,24 @@ def evaluate_meta(
             f"The model's observation space {model.observation_space!r} does not match {env_id!r} with "
             f"env_kwargs={env_kwargs!r}: {vec_env.observation_space!r}. Evaluate with the env (and kwargs) it was trained on."
         )
+    devices = [model.device.index or 0] if model.device.type == "cuda" else []
+    with th.random.fork_rng(devices=devices):
+        th.manual_seed(seed)
+        return _run_trials(model, vec_env, tasks_env, env_id, split, n_episodes, deterministic, seed, record_features)
+
+
+def _run_trials(
+    model: BaseAlgorithm,
+    vec_env: VecEnv,
+    tasks_env: DummyVecEnv,
+    env_id: str,
+    split: str,
+    n_episodes: int,
+    deterministic: bool,
+    seed: int,
+    record_features: bool,
+) -> MetaEvalResult:
+    n_tasks = vec_env.num_envs
     vec_env.seed(seed)
     obs = vec_env.reset()
     active = np.ones(n_tasks, dtype=bool)
@@ -288,7 +336,7 @@ class MetaEvalCallback(BaseCallback):
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
-        _check_env_id(env_id)
+        check_env_id(env_id)
         self.env_id, self.eval_freq = env_id, check_positive_int("eval_freq", eval_freq)
         self.n_tasks, self.n_episodes = check_positive_int("n_tasks", n_tasks), check_positive_int("n_episodes", n_episodes)
         check_choice("split", split, SPLITS)

@@ -89,7 +89,8 @@ class TrMRLPolicy(ActorCriticPolicy):
     :param lr_schedule: learning-rate schedule (given by PPO)
     :param net_arch: hidden sizes of the heads, a list or ``dict(pi=[...], vf=[...])`` (default (64, 64) each)
     :param activation_fn: activation of the heads (paper: tanh)
-    :param ortho_init: use SB3's orthogonal init on the heads instead of the paper's Xavier init
+    :param ortho_init: use SB3's orthogonal init on the heads instead of the paper's Xavier init (with SB3's
+        gains, 0.01 for the action layer: ``output_weights_scale`` is then unused)
     :param preset: transformer sizes from :data:`PRESETS`; explicit sizes below override it
     :param d_model: embedding size d
     :param n_heads: attention heads

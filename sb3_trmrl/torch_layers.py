@@ -28,6 +28,19 @@ __all__ = [
 LAYER_NORMS = (None, "pre", "post")
 
 
+def check_binary_mask(mask: th.Tensor) -> None:
+    """
+    Raise a ``ValueError`` unless every mask entry is 0 or 1 (e.g. when VecNormalize normalised the mask).
+
+    :param mask: ``(batch, n_transitions)`` validity mask
+    """
+    if not bool(((mask == 0) | (mask == 1)).all()):
+        raise ValueError(
+            f"The {MASK_KEY!r} observation must be 0/1, got values like {mask.flatten()[:5].tolist()!r}: "
+            f"normalise only the transitions, VecNormalize(venv, norm_obs_keys=[{TRANSITIONS_KEY!r}])"
+        )
+
+
 def current_index(mask: th.Tensor) -> th.Tensor:
     """
     Index of the current (last valid) token of each window.
@@ -235,6 +248,8 @@ class TrMRLExtractor(BaseFeaturesExtractor):
         return self.final_norm(x)
 
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
+        if not self.training:  # rollouts and predict: a normalised mask would silently misplace the readout
+            check_binary_mask(observations[MASK_KEY])
         # Same result as encode(...)[current index], but the last layer computes only the current token.
         x = self.positions(self.embedding(observations[TRANSITIONS_KEY]))  # (batch, n_transitions, d_model)
         for layer in self.layers[:-1]:

@@ -30,7 +30,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from torch import nn
 
 from sb3_trmrl.envs.tasks import check_choice
-from sb3_trmrl.evaluation import MetaEvalCallback
+from sb3_trmrl.evaluation import MetaEvalCallback, check_env_id
 
 __all__ = ["ALGOS", "CONFIG_DIR", "METHODS", "Run", "load_hyperparams", "train"]
 
@@ -128,10 +128,39 @@ class Run:
         owned = ("split", "task_index", "episodes_per_trial")
         return {key: value for key, value in (self.hyperparams.get("env_kwargs") or {}).items() if key not in owned}
 
-    def normalization(self) -> str | None:
-        """Path of the run's final VecNormalize stats, if it has them."""
-        path = self.folder / "vecnormalize.pkl"
-        return str(path) if path.exists() else None
+    @classmethod
+    def of_model(cls, model_path: str | os.PathLike) -> Run | None:
+        """
+        The run a model file belongs to (``model.zip``, ``best/best_model.zip``, ``checkpoints/rl_model_N_steps.zip``).
+
+        :param model_path: the model file
+        :return: the run, or None for a model saved outside a run folder
+        """
+        for folder in Path(model_path).resolve().parents[:2]:
+            if (folder / "config.yml").exists():
+                return cls.from_folder(folder)
+        return None
+
+    def normalization(self, model_path: str | os.PathLike | None = None) -> str | None:
+        """
+        Path of the VecNormalize stats saved with a model of this run (default: the final model).
+
+        :param model_path: ``model.zip``, ``best/best_model.zip`` or a checkpoint of this run
+        :raises ValueError: when the run normalises observations but the stats are missing
+        """
+        path = Path(model_path) if model_path is not None else self.folder / "model.zip"
+        match = re.fullmatch(r"rl_model_(\d+)_steps\.zip", path.name)
+        if match:
+            stats = path.with_name(f"rl_model_vecnormalize_{match.group(1)}_steps.pkl")
+        elif path.name == "best_model.zip":
+            stats = path.with_name("best_model_vecnormalize.pkl")
+        else:
+            stats = path.with_name("vecnormalize.pkl")
+        if stats.exists():
+            return str(stats)
+        if _evaluate_string(self.hyperparams.get("normalize", False)):
+            raise ValueError(f"The run normalises observations but {stats} is missing")
+        return None
 
     def wrapper_class(self) -> Callable[[gym.Env], gym.Env] | None:
         """The entry's ``env_wrapper``, parsed by the zoo's own ``get_wrapper_class``."""
@@ -172,6 +201,27 @@ class Run:
             if key in kwargs:
                 kwargs[key] = _schedule(kwargs[key])
         return kwargs
+
+
+def _run_folders(base: Path) -> list[Path]:
+    """``base`` and its numbered siblings ``base_2``, ``base_3``, ... that exist, oldest first."""
+    found = [base] if base.exists() else []
+    numbered = [p for p in base.parent.glob(f"{base.name}_*") if p.name[len(base.name) + 1 :].isdigit()]
+    return found + sorted(numbered, key=lambda p: int(p.name[len(base.name) + 1 :]))
+
+
+def _has_model(folder: Path) -> bool:
+    return (folder / "model.zip").exists() or any((folder / "checkpoints").glob("*.zip"))
+
+
+def _new_run_folder(base: Path) -> Path:
+    """``base``, or the next free ``base_<k>`` when an earlier run there holds a model: nothing trained is overwritten."""
+    if not _has_model(base):
+        return base
+    k = 2
+    while _has_model(base.with_name(f"{base.name}_{k}")):
+        k += 1
+    return base.with_name(f"{base.name}_{k}")
 
 
 def _latest_checkpoint(folder: Path) -> tuple[Path, Path | None, int] | None:
@@ -215,7 +265,9 @@ def train(
     :param n_timesteps: total env steps (default: the config's ``n_timesteps``)
     :param log_folder: root folder of runs
     :param save_freq: checkpoint every ``save_freq`` env steps
-    :param resume: continue from the run folder's latest checkpoint (model, optimizer, VecNormalize, step count)
+    :param resume: continue the latest run of ``(method, env_id, seed)`` from its latest checkpoint (model,
+        optimizer, VecNormalize stats, step count; the run's saved config, plus ``overrides``); without it a
+        new run goes to ``<env_id>_<seed>``, or ``<env_id>_<seed>_<k>`` when that already holds a model
     :param progress_bar: show SB3's progress bar
     :param device: torch device
     :param verbose: SB3 verbosity
@@ -225,24 +277,28 @@ def train(
     :param meta_eval_episodes: episodes per task in a meta-evaluation
     :return: the trained model and its run
     """
-    if env_id not in gym.registry:
-        raise ValueError(
-            f"Unknown env id {env_id!r}; registered TrMRL ids: {sorted(i for i in gym.registry if i.startswith('TrMRL-'))!r}"
-        )
+    check_env_id(env_id)
     check_choice("method", method, tuple(METHODS))
     algo, default_conf = METHODS[method]
-    hyperparams = {**load_hyperparams(conf_file or CONFIG_DIR / default_conf, env_id), **(overrides or {})}
+    base = Path(log_folder) / method / f"{env_id.split(':')[-1]}_{seed}"
+    if resume:
+        folder = _run_folders(base)[-1] if _run_folders(base) else base
+        checkpoint = _latest_checkpoint(folder)
+        if checkpoint is None:
+            raise ValueError(f"--resume: no checkpoint in {folder / 'checkpoints'}")
+        # The saved settings, not this call's config file: a resumed run builds the same env and model.
+        hyperparams = {**Run.from_folder(folder).hyperparams, **(overrides or {})}
+    else:
+        folder, checkpoint = _new_run_folder(base), None
+        hyperparams = {**load_hyperparams(conf_file or CONFIG_DIR / default_conf, env_id), **(overrides or {})}
     total = int(n_timesteps if n_timesteps is not None else float(hyperparams.get("n_timesteps", 1e6)))
-    run = Run(env_id, method, algo, hyperparams, seed, Path(log_folder) / method / f"{env_id}_{seed}")
+    run = Run(env_id, method, algo, hyperparams, seed, folder)
     run.folder.mkdir(parents=True, exist_ok=True)
-    checkpoint = _latest_checkpoint(run.folder) if resume else None
-    if resume and checkpoint is None:
-        raise ValueError(f"--resume: no checkpoint in {run.folder / 'checkpoints'}")
-    with open(run.folder / "config.yml", "w") as file:
-        yaml.safe_dump(
-            {"env_id": env_id, "method": method, "algo": algo, "seed": seed, "n_timesteps": total, "hyperparams": hyperparams},
-            file,
-        )
+    if checkpoint is None:  # a fresh run: logs of an earlier attempt that saved no model are stale
+        for stale in [run.folder / "meta_eval.jsonl", *run.folder.glob("progress*.csv")]:
+            stale.unlink(missing_ok=True)
+    if checkpoint is not None and checkpoint[1] is not None and not hyperparams.get("normalize"):
+        raise ValueError(f"{checkpoint[1]} holds VecNormalize stats but the run's config has no 'normalize'")
 
     done_steps = 0 if checkpoint is None else checkpoint[2]
     vec_env = run.make_env(seed + done_steps)  # fresh env seeds after a resume, not a replay of the first tasks
@@ -250,12 +306,21 @@ def train(
         model = ALGOS[algo](env=vec_env, seed=seed, device=device, verbose=verbose, **run.algo_kwargs())
     else:
         model_path, stats_path, _ = checkpoint
-        if stats_path is not None:
-            assert isinstance(vec_env, VecNormalize), "the checkpoint has VecNormalize stats but the config no normalize"
+        if stats_path is not None and isinstance(vec_env, VecNormalize):
             vec_env = VecNormalize.load(str(stats_path), vec_env.venv)
         model = ALGOS[algo].load(model_path, env=vec_env, device=device, verbose=verbose)
     if done_steps and (run.folder / "progress.csv").exists():  # SB3's CSV writer truncates: keep the earlier segment
         os.replace(run.folder / "progress.csv", run.folder / f"progress_before_{done_steps}.csv")
+    with open(run.folder / "config.yml", "w") as file:  # written once the run is known to start
+        saved = {
+            "env_id": env_id,
+            "method": method,
+            "algo": algo,
+            "seed": seed,
+            "n_timesteps": total,
+            "hyperparams": hyperparams,
+        }
+        yaml.safe_dump(saved, file)
     model.set_logger(configure(str(run.folder), ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]))
 
     callbacks: list[BaseCallback] = [

@@ -258,7 +258,8 @@ def task_vector(description: dict[str, Any]) -> np.ndarray:
 class TaskObservationWrapper(gym.Wrapper):
     """
     The oracle baseline's observation: the current state ``s_t`` followed by the task's parameters
-    (:func:`task_vector` of ``info["task"]``), a flat Box for a memoryless MLP: the reference upper bound.
+    (:func:`task_vector` of ``info["task"]``, zero-padded to the longest of the env's tasks), a flat Box for a
+    memoryless MLP: the reference upper bound. On ML45 it sees the goal vector but not the task class.
 
     :param env: an env whose stack contains a :class:`TrialWrapper` and a :class:`TransitionWindowWrapper`
     """
@@ -267,9 +268,12 @@ class TaskObservationWrapper(gym.Wrapper):
         super().__init__(env)
         self.layout: TransitionLayout = env.get_wrapper_attr("layout")
         sampler = env.get_wrapper_attr("task_sampler")
-        n_task = len(task_vector(sampler.describe(sampler.tasks("test")[0])))
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.layout.obs_dim + n_task,), dtype=np.float32)
-        self._task = np.zeros(n_task, dtype=np.float32)
+        # The longest task vector of both splits: MetaWorld's rand_vec length differs between ML45 classes.
+        tasks = [*(sampler.tasks("train") or []), *sampler.tasks("test")]
+        self._n_task = max(len(task_vector(sampler.describe(task))) for task in tasks)
+        shape = (self.layout.obs_dim + self._n_task,)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=shape, dtype=np.float32)
+        self._task = np.zeros(self._n_task, dtype=np.float32)
 
     def _observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         current = int(observation[MASK_KEY].sum()) - 1
@@ -277,7 +281,9 @@ class TaskObservationWrapper(gym.Wrapper):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         observation, info = self.env.reset(seed=seed, options=options)
-        self._task = task_vector(info["task"])
+        self._task = np.zeros(self._n_task, dtype=np.float32)
+        values = task_vector(info["task"])
+        self._task[: len(values)] = values  # zero-padded to the longest task vector
         return self._observation(observation), info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
@@ -28,7 +29,10 @@ def test_protocol_shapes_and_reproducibility(model):
     assert len(result.returns_per_episode) == 3 and len(result.returns_std_per_episode) == 3
     assert result.success_per_episode is None
     assert len(result.reward_per_step) == 3 * 20
-    assert [t["task"]["goal_angle"] for t in result.per_task] == pytest.approx([np.pi * (k + 0.5) / 20 for k in range(4)])
+    # 4 of the 20 held-out angles, spread over [0, π]: indices 2, 7, 12, 17.
+    assert [t["task"]["goal_angle"] for t in result.per_task] == pytest.approx(
+        [np.pi * (k + 0.5) / 20 for k in (2, 7, 12, 17)]
+    )
     per_task_returns = np.array([t["returns"] for t in result.per_task])
     np.testing.assert_allclose(per_task_returns.mean(axis=0), result.returns_per_episode)
     # The per-step curve sums to the per-episode returns.
@@ -37,6 +41,27 @@ def test_protocol_shapes_and_reproducibility(model):
     assert again.to_dict() == result.to_dict()
     json.dumps(result.to_dict())
     assert "episode" in result.table()
+
+
+def test_train_split_draws_seeded_tasks(model):
+    first = evaluate_meta(model, ENV_ID, n_tasks=3, n_episodes=1, split="train", seed=4)
+    again = evaluate_meta(model, ENV_ID, n_tasks=3, n_episodes=1, split="train", seed=4)
+    angles = [t["task"]["goal_angle"] for t in first.per_task]
+    assert angles == [t["task"]["goal_angle"] for t in again.per_task] and len(set(angles)) == 3
+
+
+def test_stochastic_evaluation_is_seeded_and_leaves_the_global_rng(model):
+    th.manual_seed(123)
+    expected_next = th.rand(1)
+    th.manual_seed(123)
+    a = evaluate_meta(model, ENV_ID, n_tasks=2, n_episodes=1, deterministic=False, seed=5)
+    assert th.rand(1) == expected_next
+    b = evaluate_meta(model, ENV_ID, n_tasks=2, n_episodes=1, deterministic=False, seed=5)
+    assert a.returns_per_episode == b.returns_per_episode
+
+
+def test_prefixed_env_id(model):
+    assert len(evaluate_meta(model, "sb3_trmrl:TrMRL-PointGoal-v0", n_tasks=1, n_episodes=1).returns_per_episode) == 1
 
 
 def test_features_recorded(model):
@@ -52,6 +77,12 @@ def test_ood_kwargs_and_wrapper():
         mlp, ENV_ID, n_tasks=2, n_episodes=1, wrapper_class=lambda env: CurrentTokenWrapper(env, state_only=True)
     )
     assert len(result.returns_per_episode) == 1
+    pytest.importorskip("mujoco")
+    cheetah = PPO("TrMRLPolicy", "TrMRL-HalfCheetahVel-v0", n_steps=40, policy_kwargs=SMALL)
+    ood = evaluate_meta(cheetah, "TrMRL-HalfCheetahVel-v0", n_tasks=2, n_episodes=1, env_kwargs={"velocity_range": (3, 4)})
+    assert [t["task"]["goal_velocity"] for t in ood.per_task] == pytest.approx(
+        [3.275, 3.775]
+    )  # 2 of the 20 OOD test velocities
 
 
 def test_bad_input(model):

@@ -75,3 +75,11 @@ def test_bad_configuration():
         TrMRLExtractor(SPACE, layer_norm="mid")
     with pytest.raises(ValueError, match="n_layers must be an int >= 1, got 0"):
         TrMRLExtractor(SPACE, n_layers=0)
+
+
+def test_normalised_mask_is_rejected_in_rollouts(extractor):
+    window = _window([2])
+    window[MASK_KEY] = (window[MASK_KEY] - 0.5) / 0.5  # what VecNormalize would make of it
+    extractor.eval()
+    with pytest.raises(ValueError, match="norm_obs_keys"):
+        extractor(window)

@@ -9,7 +9,10 @@ import sys
 import pytest
 import yaml
 from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecNormalize
 
+from sb3_trmrl import TRANSITIONS_KEY
 from sb3_trmrl.cli import main
 from sb3_trmrl.training import CONFIG_DIR, load_hyperparams, train
 
@@ -45,21 +48,48 @@ def test_train_checkpoint_and_resume(tmp_path):
     assert (run.folder / "vecnormalize.pkl").exists() and (run.folder / "progress.csv").exists()
     saved = yaml.safe_load(open(run.folder / "config.yml"))
     assert saved["hyperparams"]["n_steps"] == 40 and saved["seed"] == 3
-    resumed, _ = train(
-        ENV_ID,
-        seed=3,
-        n_timesteps=320,
-        log_folder=tmp_path,
-        save_freq=80,
-        resume=True,
-        progress_bar=False,
-        verbose=0,
-        overrides=overrides,
+    checkpoint_stats = VecNormalize.load(
+        str(run.folder / "checkpoints" / "rl_model_vecnormalize_160_steps.pkl"), make_vec_env(ENV_ID)
     )
-    assert resumed.num_timesteps == 320
+    # Resuming uses the saved config (the overrides are not repeated) and carries the checkpoint's weights and stats on.
+    resumed, resumed_run = train(
+        ENV_ID, seed=3, n_timesteps=320, log_folder=tmp_path, save_freq=80, resume=True, progress_bar=False, verbose=0
+    )
+    assert resumed_run.folder == run.folder and resumed.num_timesteps == 320
+    assert resumed.n_steps == 40 and resumed.n_envs == 2
+    stats = resumed.get_vec_normalize_env()
+    assert stats.obs_rms[TRANSITIONS_KEY].count > checkpoint_stats.obs_rms[TRANSITIONS_KEY].count
     assert (run.folder / "progress_before_160.csv").exists()
     before = PPO.load(run.folder / "checkpoints" / "rl_model_160_steps.zip")
     assert before.num_timesteps == 160
+
+
+def test_a_new_run_never_overwrites_a_trained_one(tmp_path):
+    first = train(ENV_ID, n_timesteps=80, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=TINY)[1]
+    second = train(ENV_ID, n_timesteps=80, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=TINY)[1]
+    assert first.folder.name == f"{ENV_ID}_0" and second.folder.name == f"{ENV_ID}_0_2"
+    assert (first.folder / "model.zip").exists() and (second.folder / "model.zip").exists()
+
+
+def test_evaluate_best_model_uses_its_stats(tmp_path):
+    overrides = {**TINY, "normalize": "dict(norm_obs_keys=['transitions'])"}
+    _, run = train(
+        ENV_ID,
+        n_timesteps=160,
+        log_folder=tmp_path,
+        save_freq=80,
+        progress_bar=False,
+        verbose=0,
+        overrides=overrides,
+        meta_eval_freq=80,
+    )
+    best = run.folder / "best" / "best_model.zip"
+    assert run.normalization(best) == str(run.folder / "best" / "best_model_vecnormalize.pkl")
+    checkpoint = run.folder / "checkpoints" / "rl_model_80_steps.zip"
+    assert run.normalization(checkpoint).endswith("rl_model_vecnormalize_80_steps.pkl")
+    (run.folder / "best" / "best_model_vecnormalize.pkl").unlink()
+    with pytest.raises(ValueError, match="normalises observations but"):
+        run.normalization(best)
 
 
 def test_resume_without_checkpoint(tmp_path):
