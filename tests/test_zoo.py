@@ -62,13 +62,23 @@ def test_zoo_train_enjoy_and_record_video(tmp_path):
     assert list((tmp_path / "videos").glob("*.mp4"))
 
 
-@pytest.mark.slow
 def test_zoo_optimize_with_journal_storage(tmp_path):
+    optuna = pytest.importorskip("optuna")
+    # A journal-file study with one enqueued small trial: the zoo loads it (same --study-name) and runs it first.
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "study.log")))
+    study = optuna.create_study(study_name="trmrl", storage=storage, direction="maximize")
+    study.enqueue_trial(
+        {"batch_size_pow": 5, "n_steps_pow": 5, "one_minus_gamma": 0.03, "one_minus_gae_lambda": 0.05, "learning_rate": 3e-4,
+         "ent_coef": 1e-8, "clip_range": 0.2, "n_epochs": 1, "max_grad_norm": 0.5, "net_arch": "tiny", "activation_fn": "tanh"}
+    )  # fmt: skip
     conf = str(ROOT / "zoo_configs" / "ppo.yml")
     _run(
         "-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV_ID, "--gym-packages", "sb3_trmrl", "--conf-file", conf,
-        "-n", "400", "-optimize", "--n-trials", "2", "--n-evaluations", "1", "--eval-episodes", "1", "--sampler", "random",
-        "--pruner", "none", "--storage", "study.log", "--study-name", "trmrl", "-f", "logs", "-params", *TINY,
+        "-n", "320", "-optimize", "--n-trials", "1", "--n-evaluations", "1", "--eval-episodes", "1", "--pruner", "none",
+        "--storage", "study.log", "--study-name", "trmrl", "-f", "logs", "--no-optim-plots", "-params", "n_envs:2",
+        "policy_kwargs:\"dict(preset='cpu', n_layers=1)\"",
         cwd=tmp_path,
     )  # fmt: skip
-    assert (tmp_path / "study.log").exists()
+    trials = optuna.load_study(study_name="trmrl", storage=storage).trials
+    assert len(trials) == 1 and trials[0].state == optuna.trial.TrialState.COMPLETE
+    assert trials[0].params["n_steps_pow"] == 5
