@@ -8,6 +8,7 @@ PY=${PY:-.venv/bin/python}
 CHEETAH=(TrMRL-HalfCheetahVel-v0 --budget 2000000 --ood "velocity_range:(3,4)" --output benchmarks/results/halfcheetahvel.json)
 $PY benchmarks/learning.py TrMRL-PointGoal-v0 --budget 200000 --runs trmrl:0 mlp:0 --output benchmarks/results/pointgoal.json
 $PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0 mlp:0 oracle:0
+$PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1 mlp:0,1 oracle:0
 $PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1 mlp:0,1 oracle:0,1
 $PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1,2 mlp:0,1,2 oracle:0,1,2
 $PY benchmarks/learning.py TrMRL-PointGoal-v0 --budget 200000 --runs trmrl:0 mlp:0 rl2:0 --output benchmarks/results/pointgoal.json
