@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["MASK_KEY", "TRANSITIONS_KEY", "TransitionLayout", "check_window_space"]
+__all__ = ["MASK_KEY", "TRANSITIONS_KEY", "TransitionLayout", "check_window_space", "current_token"]
 
 TRANSITIONS_KEY = "transitions"
 MASK_KEY = "mask"
@@ -128,3 +128,12 @@ def check_window_space(observation_space: Any) -> tuple[int, int]:
         )
     n_transitions, token_dim = transitions.shape
     return int(n_transitions), int(token_dim)
+
+
+def current_token(window: dict[str, np.ndarray]) -> np.ndarray:
+    """
+    The current (last valid) token of one window observation, a view of shape ``(D,)``.
+
+    :param window: ``{"transitions": (N, D), "mask": (N,)}``
+    """
+    return window[TRANSITIONS_KEY][int(window[MASK_KEY].sum()) - 1]

@@ -282,7 +282,7 @@ def train(
     algo, default_conf = METHODS[method]
     base = Path(log_folder) / method / f"{env_id.split(':')[-1]}_{seed}"
     if resume:
-        folder = _run_folders(base)[-1] if _run_folders(base) else base
+        folder = (_run_folders(base) or [base])[-1]
         checkpoint = _latest_checkpoint(folder)
         if checkpoint is None:
             raise ValueError(f"--resume: no checkpoint in {folder / 'checkpoints'}")

@@ -10,7 +10,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 
 from sb3_trmrl.envs.tasks import SPLITS, MetaTaskEnv, check_choice, check_positive_int
-from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout
+from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout, current_token
 
 __all__ = [
     "MEMORY_MODES",
@@ -234,8 +234,7 @@ class CurrentTokenWrapper(gym.ObservationWrapper):
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
 
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        current = int(observation[MASK_KEY].sum()) - 1
-        return observation[TRANSITIONS_KEY][current, self._part].copy()
+        return current_token(observation)[self._part].copy()
 
 
 def task_vector(description: dict[str, Any]) -> np.ndarray:
@@ -276,8 +275,7 @@ class TaskObservationWrapper(gym.Wrapper):
         self._task = np.zeros(self._n_task, dtype=np.float32)
 
     def _observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        current = int(observation[MASK_KEY].sum()) - 1
-        return np.concatenate([observation[TRANSITIONS_KEY][current, self.layout.state], self._task])
+        return np.concatenate([current_token(observation)[self.layout.state], self._task])
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         observation, info = self.env.reset(seed=seed, options=options)
