@@ -1,7 +1,8 @@
 """Learning benchmark: TrMRL vs memoryless MLP vs oracle vs RL² on one env, same budget and protocol.
 
 Resumable: a finished run (``model.zip`` at the budget) is skipped, an interrupted one continues from its
-latest checkpoint, so the job can be stopped and restarted across sessions. Results (JSON + PNG plots) go
+latest checkpoint, so the job can be stopped and restarted across sessions; each finished run's meta-test is cached in
+its folder (``benchmark_eval/``, keyed on the model file and the package's source). Results (JSON + PNG plots) go
 to ``benchmarks/results/``; runs (checkpoints, logs) to ``benchmarks/runs/`` (not committed).
 
 Usage:
@@ -14,6 +15,7 @@ from __future__ import annotations
 import argparse
 import ast
 import csv
+import hashlib
 import json
 import platform
 import sys
@@ -25,7 +27,7 @@ import torch as th
 import yaml
 
 import sb3_trmrl
-from sb3_trmrl.evaluation import evaluate_meta
+from sb3_trmrl.evaluation import MetaEvalResult, evaluate_meta
 from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
 from sb3_trmrl.training import Run, train
 
@@ -40,9 +42,35 @@ def _finished(folder: Path, budget: int) -> bool:
         return int(yaml.safe_load(file)["n_timesteps"]) >= budget
 
 
-def _evaluate(folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, features: bool) -> Any:
+def _package_hash() -> str:
+    """A digest of sb3_trmrl's source, so that cached evaluations die with the code that produced them."""
+    digest = hashlib.sha1()
+    for path in sorted(Path(sb3_trmrl.__file__).parent.rglob("*.py")):
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _evaluate(folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, features: bool) -> MetaEvalResult:
+    """
+    The meta-test of a finished run, cached in the run folder: a re-run of the benchmark (another seed added)
+    re-evaluates only the runs whose ``model.zip`` changed since (same protocol, same seed, same numbers).
+    Any change to the package's code invalidates the cache.
+    """
     run = Run.from_folder(folder)
-    return evaluate_meta(
+    model_path = folder / "model.zip"
+    stat = model_path.stat()
+    key = json.dumps(
+        [env_id, repr(sorted((env_kwargs or {}).items())), features, stat.st_mtime_ns, stat.st_size, _package_hash()]
+    )
+    cache = folder / "benchmark_eval" / f"{hashlib.sha1(key.encode()).hexdigest()[:16]}.json"
+    if cache.exists():
+        saved = json.loads(cache.read_text())
+        result = MetaEvalResult.from_dict(saved["result"])
+        if features:
+            arrays = np.load(cache.with_suffix(".npz"))
+            result.features, result.feature_tasks = arrays["features"], arrays["feature_tasks"]
+        return result
+    result = evaluate_meta(
         run.load_model(device="cpu"),
         env_id,
         n_tasks=20,
@@ -52,6 +80,11 @@ def _evaluate(folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, feat
         record_features=features,
         wrapper_class=run.wrapper_class(),
     )
+    cache.parent.mkdir(exist_ok=True)
+    if features and result.features is not None and result.feature_tasks is not None:
+        np.savez(cache.with_suffix(".npz"), features=result.features, feature_tasks=result.feature_tasks)
+    cache.write_text(json.dumps({"key": key, "result": result.to_dict()}))
+    return result
 
 
 def _wall_time(folder: Path) -> float:

@@ -21,7 +21,7 @@ import gymnasium as gym
 import torch as th
 from sb3_contrib import RecurrentPPO
 from stable_baselines3 import PPO
-from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from torch.profiler import ProfilerActivity, profile
@@ -64,7 +64,7 @@ class PhaseTimer(BaseCallback):
         return True
 
 
-def _make(method: str) -> BaseAlgorithm:
+def _make(method: str) -> OnPolicyAlgorithm:
     if method.startswith("trmrl"):
         preset = "paper_mujoco" if method == "trmrl" else "cpu"
         env = make_vec_env(ENV_ID, n_envs=N_ENVS, seed=0)
@@ -81,7 +81,7 @@ def _make(method: str) -> BaseAlgorithm:
     return RecurrentPPO("MlpLstmPolicy", env, seed=0, device="cpu", policy_kwargs={"lstm_hidden_size": 256}, **settings)
 
 
-def measure(method: str, iterations: int) -> tuple[dict[str, Any], BaseAlgorithm]:
+def measure(method: str, iterations: int) -> tuple[dict[str, Any], OnPolicyAlgorithm]:
     """Train ``iterations + 1`` PPO iterations and time the last ``iterations`` (the first one warms up)."""
     model = _make(method)
     steps_per_iteration = model.n_steps * model.n_envs

@@ -64,6 +64,17 @@ class MetaEvalResult:
         data["reward_per_step"] = [None if np.isnan(value) else value for value in self.reward_per_step]
         return data
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> MetaEvalResult:
+        """
+        The result saved by :meth:`to_dict` (e.g. the JSON of ``sb3-trmrl evaluate --output``), without features.
+
+        :param data: a dict from :meth:`to_dict`
+        """
+        data = dict(data)
+        data["reward_per_step"] = [np.nan if value is None else value for value in data["reward_per_step"]]
+        return cls(**data)
+
     def table(self) -> str:
         """A per-episode-index table as text."""
         lines = [

@@ -13,7 +13,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_trmrl import CurrentTokenWrapper
-from sb3_trmrl.evaluation import MetaEvalCallback, evaluate_meta
+from sb3_trmrl.evaluation import MetaEvalCallback, MetaEvalResult, evaluate_meta
 
 ENV_ID = "TrMRL-PointGoal-v0"
 SMALL = {"preset": "cpu", "d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32}
@@ -41,6 +41,14 @@ def test_protocol_shapes_and_reproducibility(model):
     assert again.to_dict() == result.to_dict()
     json.dumps(result.to_dict())
     assert "episode" in result.table()
+
+
+def test_result_round_trips_through_json(model):
+    result = evaluate_meta(model, ENV_ID, n_tasks=2, n_episodes=2, seed=1)
+    result.reward_per_step[-1] = float("nan")  # a step no task reached
+    loaded = MetaEvalResult.from_dict(json.loads(json.dumps(result.to_dict())))
+    assert loaded.to_dict() == result.to_dict() and np.isnan(loaded.reward_per_step[-1])
+    assert loaded.table() == result.table()
 
 
 def test_train_split_draws_seeded_tasks(model):
