@@ -41,7 +41,8 @@ TrMRL-AntDir-v0:
   gamma: 0.92
   clip_range: 0.2
   env_kwargs:
-    direction_mode: angle  # the paper code's +-1 radian directions
+    direction_mode: angle  # the paper code's +-1 radian directions; rl_zoo3.train builds its evaluation env
+                           # without yaml env_kwargs: add --eval-env-kwargs direction_mode:"'angle'" there
   policy_kwargs: "dict(preset='paper_mujoco', init_std=0.5, value_function='shared', output_weights_scale=0.01, optimizer_class=th.optim.AdamW, optimizer_kwargs=dict(weight_decay=0.01, eps=1e-8))"
 
 TrMRL-ML1-Reach-v0: &metaworld
