@@ -204,8 +204,11 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("run", help="run folder (logs/<method>/<env_id>_<seed>)")
     plot.set_defaults(handler=_plot)
 
-    # Listed for --help; main() hands its arguments to rl_zoo3.record_video untouched.
+    # Listed for --help; main() hands their arguments to the zoo's scripts untouched.
     commands.add_parser("record-video", help="rl_zoo3.record_video with the TrMRL ids registered (the zoo's arguments)")
+    commands.add_parser(
+        "optimize", help="rl_zoo3.train -optimize with a TrMRLPolicy sampler (transformer included; the zoo's arguments)"
+    )
 
     job = commands.add_parser("main", help="the README's main job: train + meta-evaluate + plot on the default task")
     job.add_argument("--env-id", default=MAIN_ENV_ID)
@@ -223,10 +226,10 @@ def main(argv: list[str] | None = None) -> None:
     import sb3_trmrl  # noqa: F401  (registers the env ids and the policy alias)
 
     argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["record-video"]:  # everything after it belongs to the zoo's own parser
-        from sb3_trmrl.zoo import record_video
+    if argv[:1] in (["record-video"], ["optimize"]):  # everything after it belongs to the zoo's own parser
+        from sb3_trmrl.zoo import optimize, record_video
 
-        record_video(argv[1:])
+        (record_video if argv[0] == "record-video" else optimize)(argv[1:])
         return
     args = _parser().parse_args(argv)
     args.handler(args)

@@ -1,11 +1,127 @@
-"""What the RL Zoo lacks for sb3_trmrl: launchers for its scripts that have no ``--gym-packages`` flag."""
+"""What the RL Zoo lacks for sb3_trmrl: launchers for its scripts, and a hyper-parameter sampler for TrMRLPolicy."""
 
 from __future__ import annotations
 
 import runpy
 import sys
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["record_video"]
+from sb3_trmrl.policies import VALUE_FUNCTIONS
+
+if TYPE_CHECKING:
+    import optuna
+
+__all__ = ["TRMRL_SEARCH_SPACE", "optimize", "record_video", "sample_trmrl_params"]
+
+#: The choices :func:`sample_trmrl_params` draws from (plus log-uniform learning rate and entropy coefficient).
+TRMRL_SEARCH_SPACE: dict[str, list[Any]] = {
+    "n_epochs": [5, 10, 20],
+    "minibatches": [1, 2, 4, 8, 16],  # per epoch: batch_size = n_steps * n_envs // minibatches
+    "clip_range": [0.1, 0.2, 0.3],
+    "gamma": [0.9, 0.95, 0.99],
+    "gae_lambda": [0.8, 0.9, 0.95, 0.99],
+    "max_grad_norm": [0.5, 1.0, 5.0],
+    "d_model": [32, 64, 128],  # n_heads = d_model // 8 (the paper's head size)
+    "n_layers": [1, 2, 4],
+    "ffn_multiplier": [2, 4],
+    "init_std": [0.2, 0.5, 1.0],
+    "value_function": list(VALUE_FUNCTIONS),
+    "output_weights_scale": [0.01, 1.0],
+}
+
+
+def sample_trmrl_params(trial: optuna.Trial, base: dict[str, Any], n_envs: int) -> dict[str, Any]:
+    """
+    Sample PPO + TrMRLPolicy hyper-parameters for one optuna trial.
+
+    Unlike the zoo's PPO sampler, it keeps the entry's ``n_steps`` (one trial per env per rollout) and its
+    other ``policy_kwargs`` (e.g. ``tfixup``, ``layer_norm``), and samples the transformer itself.
+
+    :param trial: the optuna trial
+    :param base: the zoo entry's hyper-parameters (``policy_kwargs`` already evaluated to a dict)
+    :param n_envs: number of training envs
+    :return: hyper-parameters that replace the entry's
+    """
+    space = TRMRL_SEARCH_SPACE
+    rollout = int(base.get("n_steps", 2048)) * n_envs
+    d_model = trial.suggest_categorical("d_model", space["d_model"])
+    policy_kwargs = {
+        **(base.get("policy_kwargs") or {}),
+        "d_model": d_model,
+        "n_heads": max(d_model // 8, 1),
+        "n_layers": trial.suggest_categorical("n_layers", space["n_layers"]),
+        "dim_feedforward": d_model * trial.suggest_categorical("ffn_multiplier", space["ffn_multiplier"]),
+        "init_std": trial.suggest_categorical("init_std", space["init_std"]),
+        "value_function": trial.suggest_categorical("value_function", space["value_function"]),
+        "output_weights_scale": trial.suggest_categorical("output_weights_scale", space["output_weights_scale"]),
+    }
+    batch_size = max(rollout // trial.suggest_categorical("minibatches", space["minibatches"]), 1)
+    trial.set_user_attr("batch_size", batch_size)
+    return {
+        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True),
+        "ent_coef": trial.suggest_float("ent_coef", 1e-8, 1e-2, log=True),
+        "n_epochs": trial.suggest_categorical("n_epochs", space["n_epochs"]),
+        "batch_size": batch_size,
+        "clip_range": trial.suggest_categorical("clip_range", space["clip_range"]),
+        "gamma": trial.suggest_categorical("gamma", space["gamma"]),
+        "gae_lambda": trial.suggest_categorical("gae_lambda", space["gae_lambda"]),
+        "max_grad_norm": trial.suggest_categorical("max_grad_norm", space["max_grad_norm"]),
+        "policy_kwargs": policy_kwargs,
+    }
+
+
+def _run_zoo_module(module: str, argv: list[str]) -> None:
+    saved = sys.argv
+    sys.argv = [module, *argv]
+    try:
+        runpy.run_module(module, run_name="__main__")
+    finally:
+        sys.argv = saved
+
+
+def optimize(argv: list[str]) -> None:
+    """
+    ``rl_zoo3.train -optimize`` with :func:`sample_trmrl_params` for every ``policy: TrMRLPolicy`` entry.
+
+    ``sb3-trmrl optimize --algo ppo --env TrMRL-PointGoal-v0 --conf-file zoo_configs/ppo.yml --n-trials 20
+    --storage logs/study.log --study-name trmrl`` takes the zoo's own arguments (``-optimize`` and
+    ``--gym-packages sb3_trmrl`` are added when missing). Entries with another policy (the baselines) keep
+    the zoo's own sampler. The zoo's ``-optimize`` without this launcher samples ``net_arch`` and
+    ``activation_fn`` only, replacing the entry's ``policy_kwargs`` (so the default transformer).
+
+    :param argv: the arguments of ``rl_zoo3.train``
+    """
+    from rl_zoo3.exp_manager import ExperimentManager
+    from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
+
+    import sb3_trmrl  # noqa: F401  (registers the env ids and the policy alias)
+
+    zoo_sampler = HYPERPARAMS_SAMPLER["ppo"]
+    zoo_objective = ExperimentManager.objective
+    current: dict[str, Any] = {}
+
+    def objective(self: ExperimentManager, trial: optuna.Trial) -> float:
+        current["hyperparams"] = self._hyperparams  # the entry the sampler is called for
+        return zoo_objective(self, trial)
+
+    def sampler(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]) -> dict[str, Any]:
+        base = current.get("hyperparams") or {}
+        if base.get("policy") != "TrMRLPolicy":
+            return zoo_sampler(trial, n_actions, n_envs, additional_args)
+        return sample_trmrl_params(trial, base, n_envs)
+
+    argv = list(argv)
+    if "-optimize" not in argv and "--optimize-hyperparameters" not in argv:
+        argv.append("-optimize")
+    if "--gym-packages" not in argv:
+        argv += ["--gym-packages", "sb3_trmrl"]
+    HYPERPARAMS_SAMPLER["ppo"] = sampler
+    ExperimentManager.objective = objective  # type: ignore[method-assign]
+    try:
+        _run_zoo_module("rl_zoo3.train", argv)
+    finally:
+        HYPERPARAMS_SAMPLER["ppo"] = zoo_sampler
+        ExperimentManager.objective = zoo_objective  # type: ignore[method-assign]
 
 
 def record_video(argv: list[str]) -> None:
@@ -19,9 +135,4 @@ def record_video(argv: list[str]) -> None:
     """
     import sb3_trmrl  # noqa: F401  (registers the env ids before the zoo looks them up)
 
-    saved = sys.argv
-    sys.argv = ["rl_zoo3.record_video", *argv]
-    try:
-        runpy.run_module("rl_zoo3.record_video", run_name="__main__")
-    finally:
-        sys.argv = saved
+    _run_zoo_module("rl_zoo3.record_video", argv)

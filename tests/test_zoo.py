@@ -8,6 +8,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from stable_baselines3 import PPO
+
+import sb3_trmrl  # noqa: F401  (the TrMRLPolicy alias, for PPO.load)
 
 pytest.importorskip("rl_zoo3")
 
@@ -82,3 +85,34 @@ def test_zoo_optimize_with_journal_storage(tmp_path):
     trials = optuna.load_study(study_name="trmrl", storage=storage).trials
     assert len(trials) == 1 and trials[0].state == optuna.trial.TrialState.COMPLETE
     assert trials[0].params["n_steps_pow"] == 5
+
+
+def test_optimize_launcher_samples_the_transformer(tmp_path):
+    optuna = pytest.importorskip("optuna")
+    from sb3_trmrl.zoo import TRMRL_SEARCH_SPACE
+
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "study.log")))
+    study = optuna.create_study(study_name="trmrl", storage=storage, direction="maximize")
+    params = {"d_model": 32, "n_layers": 1, "ffn_multiplier": 2, "init_std": 0.2, "value_function": "shared",
+              "output_weights_scale": 0.01, "minibatches": 2, "learning_rate": 3e-4, "ent_coef": 1e-8, "n_epochs": 5,
+              "clip_range": 0.2, "gamma": 0.95, "gae_lambda": 0.9, "max_grad_norm": 0.5}  # fmt: skip
+    assert set(params) == {*TRMRL_SEARCH_SPACE, "learning_rate", "ent_coef"}
+    study.enqueue_trial(params)
+    conf = str(ROOT / "zoo_configs" / "ppo.yml")
+    _run(
+        "-m", "sb3_trmrl", "optimize", "--algo", "ppo", "--env", ENV_ID, "--conf-file", conf, "-n", "320",
+        "--n-trials", "1", "--n-evaluations", "1", "--eval-episodes", "1", "--pruner", "none", "--storage", "study.log",
+        "--study-name", "trmrl", "-f", "logs", "--no-optim-plots", "--optimization-log-path", "optim",
+        "-params", "n_envs:2", "policy_kwargs:\"dict(preset='cpu', tfixup=False)\"",
+        cwd=tmp_path,
+    )  # fmt: skip
+    trials = optuna.load_study(study_name="trmrl", storage=storage).trials
+    assert len(trials) == 1 and trials[0].state == optuna.trial.TrialState.COMPLETE
+    assert trials[0].user_attrs["batch_size"] == 80  # 2 envs x 80 steps, 2 minibatches
+    model = PPO.load(tmp_path / "optim" / "trial_0" / "best_model.zip", device="cpu")
+    policy = model.policy
+    assert policy.transformer_kwargs["d_model"] == 32 and policy.transformer_kwargs["n_heads"] == 4
+    assert policy.transformer_kwargs["n_layers"] == 1 and policy.transformer_kwargs["dim_feedforward"] == 64
+    assert policy.value_function == "shared" and policy.init_std == 0.2
+    assert policy.transformer_kwargs["tfixup"] is False  # the entry's other policy_kwargs are kept
+    assert model.batch_size == 80 and model.gamma == 0.95 and model.n_epochs == 5
