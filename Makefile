@@ -3,8 +3,11 @@
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
-# The CPU build of torch first, so that no dependency pulls a multi-GB CUDA build on a CPU machine.
+# torch first, so that no dependency pulls another build. This project's machines serve the CPU wheel from
+# their pip index; elsewhere PyPI's Linux wheel is the CUDA build: for the CPU one use
+#   make main TORCH_PIP_ARGS="--index-url https://download.pytorch.org/whl/cpu"
 TORCH_VERSION ?= 2.13.0
+TORCH_PIP_ARGS ?=
 STAMP := $(VENV)/.installed
 
 .PHONY: setup main test pytest pytest-slow lint format check-codestyle type clean
@@ -12,7 +15,7 @@ STAMP := $(VENV)/.installed
 $(STAMP): setup.cfg pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet "torch==$(TORCH_VERSION)"
+	$(PY) -m pip install --quiet $(TORCH_PIP_ARGS) "torch==$(TORCH_VERSION)"
 	$(PY) -m pip install --quiet -e ".[all]"
 	touch $(STAMP)
 

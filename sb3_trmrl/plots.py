@@ -22,7 +22,10 @@ __all__ = [
 
 
 def _pyplot() -> Any:
-    import matplotlib
+    try:
+        import matplotlib
+    except ImportError as error:
+        raise ImportError("The plots need matplotlib: pip install 'sb3_trmrl[plots]'") from error
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

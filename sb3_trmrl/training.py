@@ -9,6 +9,7 @@ TensorBoard event files.
 from __future__ import annotations
 
 import glob
+import importlib
 import os
 import re
 from collections.abc import Callable
@@ -70,6 +71,15 @@ def _evaluate_string(value: Any) -> Any:
     if isinstance(value, str):
         return eval(value, {"__builtins__": {}}, {"dict": dict, "nn": nn, "th": th, "tuple": tuple, "list": list})
     return value
+
+
+def _import_class(path: str) -> Any:
+    """``"package.module.Class"`` -> the class (the zoo's dotted ``policy`` syntax)."""
+    module_name, _, name = path.rpartition(".")
+    try:
+        return getattr(importlib.import_module(module_name), name)
+    except (ImportError, AttributeError) as error:
+        raise ValueError(f"Cannot import the policy class {path!r}: {error}") from error
 
 
 def _schedule(value: Any) -> Any:
@@ -164,8 +174,14 @@ class Run:
 
     def wrapper_class(self) -> Callable[[gym.Env], gym.Env] | None:
         """The entry's ``env_wrapper``, parsed by the zoo's own ``get_wrapper_class``."""
-        from rl_zoo3.utils import get_wrapper_class
-
+        if not self.hyperparams.get("env_wrapper"):
+            return None
+        try:
+            from rl_zoo3.utils import get_wrapper_class
+        except ImportError as error:
+            raise ImportError(
+                f"The config of {self.env_id!r} has an env_wrapper, which needs the RL Zoo: pip install 'sb3_trmrl[zoo]'"
+            ) from error
         return get_wrapper_class(self.hyperparams)
 
     def make_env(self, seed: int) -> VecEnv:
@@ -197,6 +213,8 @@ class Run:
                 raise ValueError(f"Config key {key!r} is not supported by `sb3_trmrl train`; use rl_zoo3.train for it")
         if "policy_kwargs" in kwargs:
             kwargs["policy_kwargs"] = _evaluate_string(kwargs["policy_kwargs"])
+        if isinstance(kwargs.get("policy"), str) and "." in kwargs["policy"]:  # a dotted class path, as the zoo allows
+            kwargs["policy"] = _import_class(kwargs["policy"])
         for key in ("learning_rate", "clip_range"):
             if key in kwargs:
                 kwargs[key] = _schedule(kwargs[key])

@@ -105,6 +105,18 @@ def test_bad_env_id_and_method(tmp_path):
     assert load_hyperparams(CONFIG_DIR / "ppo.yml", ENV_ID)["policy"] == "TrMRLPolicy"
 
 
+def test_dotted_policy_path_and_no_wrapper(tmp_path):
+    from sb3_trmrl.policies import TrMRLPolicy
+    from sb3_trmrl.training import Run
+
+    run = Run(ENV_ID, "custom", "ppo", {**TINY, "policy": "sb3_trmrl.policies.TrMRLPolicy"}, 0, tmp_path)
+    assert run.algo_kwargs()["policy"] is TrMRLPolicy  # the zoo's dotted syntax, which PPO itself rejects
+    assert run.wrapper_class() is None  # no env_wrapper: the RL Zoo is not needed
+    bad = Run(ENV_ID, "custom", "ppo", {**TINY, "policy": "sb3_trmrl.policies.NoSuchPolicy"}, 0, tmp_path)
+    with pytest.raises(ValueError, match=r"'sb3_trmrl\.policies\.NoSuchPolicy'"):
+        bad.algo_kwargs()
+
+
 def test_cli_train_evaluate_plot(tmp_path, capsys):
     params = [f"{key}:{value!r}" if isinstance(value, str) else f"{key}:{value}" for key, value in TINY.items()]
     main(
