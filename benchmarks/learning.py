@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import ast
 import csv
+import functools
 import hashlib
 import json
 import platform
@@ -42,8 +43,9 @@ def _finished(folder: Path, budget: int) -> bool:
         return int(yaml.safe_load(file)["n_timesteps"]) >= budget
 
 
+@functools.cache
 def _package_hash() -> str:
-    """A digest of sb3_trmrl's source, so that cached evaluations die with the code that produced them."""
+    """A digest of sb3_trmrl's source (the code imported by this process), so that cached evaluations die with it."""
     digest = hashlib.sha1()
     for path in sorted(Path(sb3_trmrl.__file__).parent.rglob("*.py")):
         digest.update(path.read_bytes())
