@@ -23,12 +23,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch as th
 import yaml
 
 import sb3_trmrl
 from sb3_trmrl.evaluation import MetaEvalResult, evaluate_meta
+from sb3_trmrl.metaworld_evaluation import evaluate_metaworld
 from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
 from sb3_trmrl.training import Run, train
 
@@ -89,6 +91,80 @@ def _evaluate(folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, feat
     return result
 
 
+def _metaworld_name(env_id: str, run: Run) -> str | None:
+    """MetaWorld's own name for the benchmark of a ``TrMRL-ML1-*`` / ``TrMRL-ML45-v0`` env, else ``None``."""
+    if env_id == "TrMRL-ML45-v0":
+        return "ML45"
+    if not env_id.startswith("TrMRL-ML1-"):
+        return None
+    return str({**gym.spec(env_id).kwargs, **run.eval_env_kwargs()}["task_name"])
+
+
+def _evaluate_metaworld(folder: Path, env_id: str) -> dict[str, Any] | None:
+    """
+    MetaWorld's own evaluator (``metaworld.evaluation``, 50 episodes per held-out task class) on a finished
+    ML1/ML45 run, cached like :func:`_evaluate`; ``None`` for the other envs.
+    """
+    run = Run.from_folder(folder)
+    name = _metaworld_name(env_id, run)
+    if name is None:
+        return None
+    stat = (folder / "model.zip").stat()
+    key = json.dumps(["metaworld.evaluation", name, stat.st_mtime_ns, stat.st_size, _package_hash()])
+    cache = folder / "benchmark_eval" / f"{hashlib.sha1(key.encode()).hexdigest()[:16]}.json"
+    if cache.exists():
+        return dict(json.loads(cache.read_text())["result"])
+    result = evaluate_metaworld(run.load_model(device="cpu"), name, num_episodes=50, normalization=run.normalization())
+    summary = {"name": name, "num_episodes": 50, "mean_success_rate": float(result["mean_success_rate"])}
+    summary["mean_return"] = float(result["mean_return"])
+    cache.parent.mkdir(exist_ok=True)
+    cache.write_text(json.dumps({"key": key, "result": summary}))
+    return summary
+
+
+def _mean_online_curves(online: dict[str, dict[str, Any]], n_episodes_shown: int = 2) -> dict[str, dict[str, Any]]:
+    """
+    The online-adaptation curves averaged over each method's seeds, cut to the trial's first
+    ``n_episodes_shown`` episodes (where the adaptation happens), so that the plot stays readable.
+    """
+    grouped: dict[str, list[np.ndarray]] = {}
+    for label, result in online.items():
+        curve = np.array([np.nan if v is None else v for v in result["reward_per_step"]], dtype=np.float64)
+        shown = len(curve) // result["n_episodes"] * min(n_episodes_shown, result["n_episodes"])
+        grouped.setdefault(label.split(" seed ")[0], []).append(curve[:shown])
+    return {
+        f"{method} (mean of {len(curves)} seed{'s' if len(curves) > 1 else ''})": {
+            "reward_per_step": [None if np.isnan(v) else float(v) for v in np.nanmean(np.stack(curves), axis=0)]
+        }
+        for method, curves in grouped.items()
+    }
+
+
+def _mean_adaptation(adaptation: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """
+    The per-episode-index returns (and success) averaged over each method's seeds; the error bars are the spread
+    over seeds (over tasks for a single seed), so that the plot shows one line per method.
+    """
+    grouped: dict[str, list[dict[str, Any]]] = {}
+    for label, result in adaptation.items():
+        grouped.setdefault(label.split(" seed ")[0], []).append(result)
+    merged = {}
+    for method, results in grouped.items():
+        returns = np.array([r["returns_per_episode"] for r in results])
+        several = len(results) > 1
+        spread = returns.std(axis=0) if several else np.array(results[0]["returns_std_per_episode"])
+        success = [r["success_per_episode"] for r in results if r.get("success_per_episode") is not None]
+        bars = f"{len(results)} seeds, bars: std over seeds" if several else "1 seed, bars: std over tasks"
+        label = f"{method} ({bars})"
+        merged[label] = {
+            "n_episodes": results[0]["n_episodes"],
+            "returns_per_episode": returns.mean(axis=0).tolist(),
+            "returns_std_per_episode": spread.tolist(),
+            "success_per_episode": np.mean(success, axis=0).tolist() if success else None,
+        }
+    return merged
+
+
 def _wall_time(folder: Path) -> float:
     """Training wall time of a run: the last ``time/time_elapsed`` of each of its progress*.csv segments."""
     total = 0.0
@@ -109,6 +185,7 @@ def main() -> None:
     parser.add_argument("--output", required=True)
     parser.add_argument("--eval-only", action="store_true", help="evaluate the finished runs, train nothing")
     args = parser.parse_args()
+    _package_hash()  # now, before any training: the cache keys must name the code this process has imported
     ood = None
     if args.ood:
         key, _, value = args.ood.partition(":")
@@ -149,6 +226,9 @@ def main() -> None:
         entry["meta_test_returns"].append(result.returns_per_episode)
         if result.success_per_episode is not None:
             entry["meta_test_success"].append(result.success_per_episode)
+        metaworld_result = _evaluate_metaworld(folder, args.env_id)
+        if metaworld_result is not None:
+            entry.setdefault("metaworld_evaluation", []).append(metaworld_result)
         if ood is not None:
             entry["ood_returns"].append(_evaluate(folder, args.env_id, ood, features=False).returns_per_episode)
         label = f"{method} seed {seed}"
@@ -179,6 +259,14 @@ def main() -> None:
             m: {
                 "episode_1_mean": float(np.mean([r[0] for r in e["meta_test_returns"]])),
                 "episodes_mean": float(np.mean(e["meta_test_returns"])),
+                **(
+                    {
+                        "episode_1_success_mean": float(np.mean([r[0] for r in e["meta_test_success"]])),
+                        "success_mean": float(np.mean(e["meta_test_success"])),
+                    }
+                    if e["meta_test_success"]
+                    else {}
+                ),
             }
             for m, e in methods.items()
         },
@@ -190,8 +278,8 @@ def main() -> None:
     labels = [f.parent.name for f in folders]
     if folders:
         plot_learning_curve(folders, output.with_suffix(".learning.png"), labels)
-        plot_adaptation(adaptation, output.with_suffix(".adaptation.png"))
-        plot_online_reward(online, output.with_suffix(".online.png"))
+        plot_adaptation(_mean_adaptation(adaptation), output.with_suffix(".adaptation.png"))
+        plot_online_reward(_mean_online_curves(online), output.with_suffix(".online.png"))
 
 
 if __name__ == "__main__":
