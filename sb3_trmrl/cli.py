@@ -1,4 +1,4 @@
-"""Command line: ``python -m sb3_trmrl`` / ``sb3-trmrl`` with ``train``, ``evaluate``, ``plot`` and ``main``."""
+"""Command line: ``python -m sb3_trmrl`` / ``sb3-trmrl`` with ``train``, ``evaluate``, ``video``, ``plot`` and ``main``."""
 
 from __future__ import annotations
 
@@ -45,8 +45,11 @@ def _load_any(path: str, device: str) -> Any:
     raise SystemExit(f"Could not load {path!r}: " + "; ".join(errors))
 
 
-def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
-    from sb3_trmrl.evaluation import evaluate_meta
+def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any], Any, str | None]:
+    """
+    The model of ``args.model`` and what its run folder says about evaluating it: env kwargs, observation
+    wrapper and VecNormalize stats (``args.vecnormalize`` wins); a zip outside a run folder gets none of them.
+    """
     from sb3_trmrl.training import Run
 
     model_path = Path(args.model)
@@ -54,15 +57,18 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
         raise SystemExit(f"No model at {str(model_path)!r}")
     if args.vecnormalize and not Path(args.vecnormalize).exists():
         raise SystemExit(f"No VecNormalize stats at {args.vecnormalize!r}")
-    env_kwargs: dict[str, Any] = {}
-    wrapper_class, stats = None, args.vecnormalize
     run = Run.of_model(model_path)
-    if run is not None:  # from a run folder: the run's algorithm, observation wrapper, env kwargs and stats
-        model = run.load_model(model_path, args.device)
-        env_kwargs, wrapper_class = run.eval_env_kwargs(), run.wrapper_class()
-        stats = stats or run.normalization(model_path)
-    else:
-        model = _load_any(str(model_path), args.device)
+    if run is None:
+        return _load_any(str(model_path), args.device), {}, None, args.vecnormalize
+    model = run.load_model(model_path, args.device)
+    return model, run.eval_env_kwargs(), run.wrapper_class(), args.vecnormalize or run.normalization(model_path)
+
+
+def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
+    from sb3_trmrl.evaluation import evaluate_meta
+
+    model_path = Path(args.model)
+    model, env_kwargs, wrapper_class, stats = _load_for_evaluation(args)
     start = time.perf_counter()
     result = evaluate_meta(
         model,
@@ -88,6 +94,32 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
             output.with_name(output.stem + "_features.npz"), features=result.features, feature_tasks=result.feature_tasks
         )
     return result.to_dict()
+
+
+def _video(args: argparse.Namespace) -> dict[str, Any]:
+    from sb3_trmrl.video import record_trial
+
+    model, env_kwargs, wrapper_class, stats = _load_for_evaluation(args)
+    output = args.output or str(Path(args.model).parent / f"trial_{args.split}_task{args.task}.mp4")
+    summary = record_trial(
+        model,
+        args.env_id,
+        output,
+        task_index=args.task,
+        n_episodes=args.n_episodes,
+        split=args.split,
+        deterministic=not args.stochastic,
+        seed=args.seed,
+        env_kwargs={**env_kwargs, **_key_values(args.env_kwargs)},
+        normalization=stats,
+        wrapper_class=wrapper_class,
+        fps=args.fps,
+    )
+    print(f"Task {summary['task']}: episode returns {summary['episode_returns']}")
+    if summary["episode_successes"] is not None:
+        print(f"successes {summary['episode_successes']}")
+    print(f"Wrote {summary['output']} ({summary['frames']} frames)")
+    return summary
 
 
 def _train(args: argparse.Namespace) -> Path:
@@ -203,6 +235,21 @@ def _parser() -> argparse.ArgumentParser:
     plot = commands.add_parser("plot", help="PNG plots of a run folder")
     plot.add_argument("run", help="run folder (logs/<method>/<env_id>_<seed>)")
     plot.set_defaults(handler=_plot)
+
+    video = commands.add_parser("video", help="a video of one meta-test trial (one held-out task, its episodes)")
+    video.add_argument("model", help="a model .zip (its run folder's settings and VecNormalize stats are used)")
+    video.add_argument("env_id")
+    video.add_argument("--task", type=int, default=0, help="index of the task in the split")
+    video.add_argument("--n-episodes", type=int, default=2)
+    video.add_argument("--split", default="test", choices=["train", "test"])
+    video.add_argument("--seed", type=int, default=0)
+    video.add_argument("--stochastic", action="store_true", help="sample actions (default: mean action)")
+    video.add_argument("--env-kwargs", nargs="*", help="key:value, e.g. velocity_range:(3,4)")
+    video.add_argument("--vecnormalize", default=None, help="VecNormalize stats (.pkl)")
+    video.add_argument("--output", default=None, help=".mp4 or .gif (default: trial_<split>_task<k>.mp4 beside the model)")
+    video.add_argument("--fps", type=int, default=None, help="default: the env's render_fps")
+    video.add_argument("--device", default="auto")
+    video.set_defaults(handler=_video)
 
     # Listed for --help; main() hands their arguments to the zoo's scripts untouched.
     commands.add_parser("record-video", help="rl_zoo3.record_video with the TrMRL ids registered (the zoo's arguments)")

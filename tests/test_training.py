@@ -179,3 +179,6 @@ def test_baseline_methods_train_and_evaluate(tmp_path, method, policy_kwargs):
     main(["evaluate", str(folder / "model.zip"), ENV_ID, "--n-tasks", "2", "--n-episodes", "2"])
     result = json.load(open(folder / "meta_test.json"))
     assert len(result["returns_per_episode"]) == 2
+    # The video reads the run folder too (the observation wrapper; RL²'s LSTM state through the trial).
+    main(["video", str(folder / "model.zip"), ENV_ID, "--n-episodes", "2", "--output", str(tmp_path / "trial.gif")])
+    assert (tmp_path / "trial.gif").stat().st_size > 0

@@ -1,0 +1,44 @@
+"""record_trial: a video of one meta-test trial that plays exactly what evaluate_meta scores."""
+
+from __future__ import annotations
+
+import imageio.v2 as imageio
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+
+from sb3_trmrl.evaluation import evaluate_meta
+from sb3_trmrl.video import record_trial
+
+ENV_ID = "TrMRL-PointGoal-v0"
+SMALL = {"preset": "cpu", "d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32}
+
+
+@pytest.fixture(scope="module")
+def model() -> PPO:
+    return PPO("TrMRLPolicy", ENV_ID, n_steps=40, batch_size=40, n_epochs=1, seed=0, policy_kwargs=SMALL)
+
+
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_video_plays_the_evaluated_trial(model, tmp_path, suffix):
+    # evaluate_meta's 4 tasks are test indices 2, 7, 12, 17; the first env has seed 0, as the video.
+    scored = evaluate_meta(model, ENV_ID, n_tasks=4, n_episodes=2, seed=0).per_task[0]
+    summary = record_trial(model, ENV_ID, tmp_path / f"trial{suffix}", task_index=2, n_episodes=2, seed=0)
+    assert summary["task"] == scored["task"]
+    np.testing.assert_allclose(summary["episode_returns"], scored["returns"])
+    assert summary["frames"] == 2 * 20  # the reset frame + every step but the trial's last
+    frames = imageio.mimread(tmp_path / f"trial{suffix}")
+    # A GIF merges identical consecutive frames (summing their durations); an MP4 keeps every one.
+    assert len(frames) == summary["frames"] if suffix == ".mp4" else 1 < len(frames) <= summary["frames"]
+    assert frames[0].shape[:2] == (96, 96)
+
+
+def test_video_bad_input(model, tmp_path):
+    with pytest.raises(ValueError, match=r"\.avi"):
+        record_trial(model, ENV_ID, tmp_path / "trial.avi")
+    with pytest.raises(ValueError, match="n_episodes"):
+        record_trial(model, ENV_ID, tmp_path / "trial.gif", n_episodes=0)
+    with pytest.raises(ValueError, match="does not match"):
+        record_trial(model, ENV_ID, tmp_path / "trial.gif", env_kwargs={"n_transitions": 3})
+    with pytest.raises(ValueError, match="-1"):
+        record_trial(model, ENV_ID, tmp_path / "trial.gif", task_index=-1)
