@@ -20,6 +20,7 @@ import hashlib
 import json
 import platform
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -45,12 +46,22 @@ def _finished(folder: Path, budget: int) -> bool:
         return int(yaml.safe_load(file)["n_timesteps"]) >= budget
 
 
+#: sb3_trmrl modules that cannot change a meta-test result, left out of the cache key (any other module,
+#: including a new one, is in it)
+EVALUATION_INDEPENDENT = frozenset({"__main__.py", "cli.py", "plots.py", "video.py", "zoo.py"})
+
+
 @functools.cache
 def _package_hash() -> str:
-    """A digest of sb3_trmrl's source (the code imported by this process), so that cached evaluations die with it."""
+    """
+    A digest of sb3_trmrl's source (the code imported by this process) minus :data:`EVALUATION_INDEPENDENT`,
+    so that cached evaluations die with any change to the code that produced them.
+    """
     digest = hashlib.sha1()
-    for path in sorted(Path(sb3_trmrl.__file__).parent.rglob("*.py")):
-        digest.update(path.read_bytes())
+    root = Path(sb3_trmrl.__file__).parent
+    for path in sorted(root.rglob("*.py")):
+        if path.relative_to(root).as_posix() not in EVALUATION_INDEPENDENT:
+            digest.update(path.read_bytes())
     return digest.hexdigest()
 
 
@@ -92,12 +103,22 @@ def _evaluate(folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, feat
 
 
 def _metaworld_name(env_id: str, run: Run) -> str | None:
-    """MetaWorld's own name for the benchmark of a ``TrMRL-ML1-*`` / ``TrMRL-ML45-v0`` env, else ``None``."""
+    """
+    MetaWorld's own name for the benchmark of a ``TrMRL-ML1-*`` / ``TrMRL-ML45-v0`` run, or ``None`` when
+    MetaWorld's evaluator does not apply: another env, or a model that does not read TrMRL windows with the
+    window cleared per episode (the baselines' wrapped observations, RL²'s recurrent state, ``memory="trial"``),
+    which ``MetaWorldAgent`` cannot drive.
+    """
+    if run.wrapper_class() is not None or run.algo != "ppo" or run.eval_env_kwargs().get("memory", "episode") != "episode":
+        return None
     if env_id == "TrMRL-ML45-v0":
         return "ML45"
     if not env_id.startswith("TrMRL-ML1-"):
         return None
-    return str({**gym.spec(env_id).kwargs, **run.eval_env_kwargs()}["task_name"])
+    kwargs = {**gym.spec(env_id).kwargs, **run.eval_env_kwargs()}
+    if "task_name" not in kwargs:
+        raise ValueError(f"Run {run.folder} of {env_id!r} has no task_name in its env_kwargs")
+    return str(kwargs["task_name"])
 
 
 def _evaluate_metaworld(folder: Path, env_id: str) -> dict[str, Any] | None:
@@ -124,43 +145,51 @@ def _evaluate_metaworld(folder: Path, env_id: str) -> dict[str, Any] | None:
 
 def _mean_online_curves(online: dict[str, dict[str, Any]], n_episodes_shown: int = 2) -> dict[str, dict[str, Any]]:
     """
-    The online-adaptation curves averaged over each method's seeds, cut to the trial's first
-    ``n_episodes_shown`` episodes (where the adaptation happens), so that the plot stays readable.
+    The online-adaptation curves averaged over each method's seeds and cut to the first
+    ``n_episodes_shown / n_episodes`` of the trial (the first episodes, exactly so when no episode ends early),
+    so that the plot stays readable. Curves of different lengths are padded with NaN (no task running).
     """
     grouped: dict[str, list[np.ndarray]] = {}
+    shown: dict[str, int] = {}
     for label, result in online.items():
+        method = label.split(" seed ")[0]
         curve = np.array([np.nan if v is None else v for v in result["reward_per_step"]], dtype=np.float64)
-        shown = len(curve) // result["n_episodes"] * min(n_episodes_shown, result["n_episodes"])
-        grouped.setdefault(label.split(" seed ")[0], []).append(curve[:shown])
-    return {
-        f"{method} (mean of {len(curves)} seed{'s' if len(curves) > 1 else ''})": {
-            "reward_per_step": [None if np.isnan(v) else float(v) for v in np.nanmean(np.stack(curves), axis=0)]
-        }
-        for method, curves in grouped.items()
-    }
+        grouped.setdefault(method, []).append(curve)
+        cut = -(-len(curve) * min(n_episodes_shown, result["n_episodes"]) // result["n_episodes"])
+        shown[method] = max(shown.get(method, 0), cut)
+    merged = {}
+    for method, curves in grouped.items():
+        padded = np.full((len(curves), max(len(c) for c in curves)), np.nan)
+        for row, curve in zip(padded, curves, strict=True):
+            row[: len(curve)] = curve
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN steps stay NaN
+            mean = np.nanmean(padded, axis=0)[: shown[method]]
+        label = f"{method} (mean of {len(curves)} seed{'s' if len(curves) > 1 else ''})"
+        merged[label] = {"reward_per_step": [None if np.isnan(v) else float(v) for v in mean]}
+    return merged
 
 
 def _mean_adaptation(adaptation: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """
-    The per-episode-index returns (and success) averaged over each method's seeds; the error bars are the spread
-    over seeds (over tasks for a single seed), so that the plot shows one line per method.
+    The per-episode-index returns (and success) of each method, pooled over its seeds' held-out tasks: the
+    mean over every (seed, task) trial and, as error bars, their standard deviation, so that the plot shows
+    one line per method and every bar means the same thing.
     """
     grouped: dict[str, list[dict[str, Any]]] = {}
     for label, result in adaptation.items():
         grouped.setdefault(label.split(" seed ")[0], []).append(result)
     merged = {}
     for method, results in grouped.items():
-        returns = np.array([r["returns_per_episode"] for r in results])
-        several = len(results) > 1
-        spread = returns.std(axis=0) if several else np.array(results[0]["returns_std_per_episode"])
-        success = [r["success_per_episode"] for r in results if r.get("success_per_episode") is not None]
-        bars = f"{len(results)} seeds, bars: std over seeds" if several else "1 seed, bars: std over tasks"
-        label = f"{method} ({bars})"
-        merged[label] = {
+        returns = np.array([task["returns"] for r in results for task in r["per_task"]], dtype=np.float64)
+        successes = [task["successes"] for r in results for task in r["per_task"]]
+        has_success = all(s is not None for s in successes)
+        n_seeds = len(results)
+        merged[f"{method} ({n_seeds} seed{'s' if n_seeds > 1 else ''} x {len(returns) // n_seeds} tasks)"] = {
             "n_episodes": results[0]["n_episodes"],
             "returns_per_episode": returns.mean(axis=0).tolist(),
-            "returns_std_per_episode": spread.tolist(),
-            "success_per_episode": np.mean(success, axis=0).tolist() if success else None,
+            "returns_std_per_episode": returns.std(axis=0).tolist(),
+            "success_per_episode": np.mean(successes, axis=0).tolist() if has_success else None,
         }
     return merged
 
