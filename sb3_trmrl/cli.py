@@ -100,12 +100,14 @@ def _video(args: argparse.Namespace) -> dict[str, Any]:
     from sb3_trmrl.video import record_trial
 
     model, env_kwargs, wrapper_class, stats = _load_for_evaluation(args)
-    output = args.output or str(Path(args.model).parent / f"trial_{args.split}_task{args.task}.mp4")
+    name = f"trial_{args.split}_task{args.task}of{args.n_tasks}{'_stochastic' if args.stochastic else ''}.mp4"
+    output = args.output or str(Path(args.model).parent / name)
     summary = record_trial(
         model,
         args.env_id,
         output,
-        task_index=args.task,
+        task=args.task,
+        n_tasks=args.n_tasks,
         n_episodes=args.n_episodes,
         split=args.split,
         deterministic=not args.stochastic,
@@ -236,17 +238,18 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("run", help="run folder (logs/<method>/<env_id>_<seed>)")
     plot.set_defaults(handler=_plot)
 
-    video = commands.add_parser("video", help="a video of one meta-test trial (one held-out task, its episodes)")
+    video = commands.add_parser("video", help="a video of one trial of evaluate's meta-test (one task, its episodes)")
     video.add_argument("model", help="a model .zip (its run folder's settings and VecNormalize stats are used)")
     video.add_argument("env_id")
-    video.add_argument("--task", type=int, default=0, help="index of the task in the split")
+    video.add_argument("--task", type=int, default=0, help="which of evaluate's --n-tasks tasks (0 .. n_tasks-1)")
+    video.add_argument("--n-tasks", type=int, default=20, help="the evaluation it replays (evaluate's --n-tasks)")
     video.add_argument("--n-episodes", type=int, default=2)
     video.add_argument("--split", default="test", choices=["train", "test"])
     video.add_argument("--seed", type=int, default=0)
     video.add_argument("--stochastic", action="store_true", help="sample actions (default: mean action)")
     video.add_argument("--env-kwargs", nargs="*", help="key:value, e.g. velocity_range:(3,4)")
     video.add_argument("--vecnormalize", default=None, help="VecNormalize stats (.pkl)")
-    video.add_argument("--output", default=None, help=".mp4 or .gif (default: trial_<split>_task<k>.mp4 beside the model)")
+    video.add_argument("--output", default=None, help=".mp4 or .gif (default: trial_<split>_task<k>of<n>.mp4 by the model)")
     video.add_argument("--fps", type=int, default=None, help="default: the env's render_fps")
     video.add_argument("--device", default="auto")
     video.set_defaults(handler=_video)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -9,22 +10,26 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
-from sb3_trmrl.envs.tasks import check_positive_int
-from sb3_trmrl.evaluation import _frozen_normalization, check_env_id
+from sb3_trmrl.envs.tasks import SPLITS, check_choice, check_positive_int
+from sb3_trmrl.evaluation import _frozen_normalization, check_env_id, spread_indices
 
 __all__ = ["record_trial"]
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
+#: the shortest frame delay GIF viewers honour (browsers show shorter ones at 100 ms)
+GIF_MIN_DELAY_S = 0.02
 
 
 def record_trial(
     model: BaseAlgorithm,
     env_id: str,
     output: str | os.PathLike,
-    task_index: int = 0,
+    task: int = 0,
+    n_tasks: int = 20,
     n_episodes: int = 2,
     split: str = "test",
     deterministic: bool = True,
@@ -35,8 +40,10 @@ def record_trial(
     fps: int | None = None,
 ) -> dict[str, Any]:
     """
-    Render one trial (``n_episodes`` sequential episodes of the ``task_index``-th task of ``split``) to a video,
-    with the meta-test's settings (frozen parameters, frozen normalisation, memory reset only where the env resets it).
+    Render the trial that :func:`sb3_trmrl.evaluate_meta` plays as its ``task``-th of ``n_tasks`` tasks (same
+    task, same env seed ``seed + task``, frozen parameters and normalisation) to a video. With deterministic
+    actions its returns are that task's in ``evaluate_meta(model, env_id, n_tasks, n_episodes, split, seed=seed)``;
+    stochastic actions are seeded with ``seed`` (reproducible, but not the evaluation's draws).
 
     MuJoCo and MetaWorld envs render through MuJoCo's OpenGL: set ``MUJOCO_GL`` (``egl`` on a GPU machine,
     ``osmesa`` for software rendering) on a headless machine.
@@ -44,63 +51,87 @@ def record_trial(
     :param model: a trained model (as for :func:`sb3_trmrl.evaluate_meta`)
     :param env_id: a ``TrMRL-*`` id
     :param output: ``.mp4`` (needs ``imageio-ffmpeg``, installed with the ``zoo`` extra) or ``.gif``
-    :param task_index: which task of the split
+    :param task: which of the evaluation's tasks, in ``[0, n_tasks)``
+    :param n_tasks: the number of tasks of the evaluation it replays (they are spread over the split's list)
     :param n_episodes: episodes in the trial
     :param split: ``"test"`` (held-out tasks) or ``"train"``
     :param deterministic: use the mean action
-    :param seed: env seed
+    :param seed: the evaluation's seed
     :param env_kwargs: extra env kwargs (e.g. ``{"velocity_range": (3, 4)}``)
     :param normalization: the training ``VecNormalize`` (or the path of its stats), if the model used one
     :param wrapper_class: the observation wrapper the model was trained with (baselines), or None
-    :param fps: frames per second (default: the env's ``render_fps``)
-    :return: ``{"output", "task", "episode_returns", "episode_successes", "frames"}``
+    :param fps: frames per second (default: the env's ``render_fps``; a GIF keeps every k-th frame when its
+        delay would be under 20 ms)
+    :return: ``{"output", "task", "episode_returns", "episode_successes", "frames"}`` (frames written)
     """
-    import imageio.v2 as imageio
+    try:
+        import imageio.v2 as imageio
+    except ImportError as error:
+        raise ImportError("Videos need imageio: pip install 'sb3_trmrl[mujoco]' (or imageio)") from error
 
     check_env_id(env_id)
+    check_positive_int("n_tasks", n_tasks)
     check_positive_int("n_episodes", n_episodes)
+    check_choice("split", split, SPLITS)
+    if not isinstance(task, int | np.integer) or not 0 <= task < n_tasks:
+        raise ValueError(f"task must be an int in [0, {n_tasks}) (n_tasks={n_tasks}), got {task!r}")
+    if fps is not None:
+        check_positive_int("fps", fps)
     path = Path(output)
     if path.suffix.lower() not in VIDEO_SUFFIXES:
         raise ValueError(f"Video output must end in one of {VIDEO_SUFFIXES}, got {str(path)!r}")
-    kwargs = {**(env_kwargs or {}), "split": split, "task_index": task_index, "episodes_per_trial": n_episodes}
-    env: gym.Env = gym.make(env_id, render_mode="rgb_array", **kwargs)
-    if wrapper_class is not None:
-        env = wrapper_class(env)
-    vec_env: VecEnv = DummyVecEnv([lambda: env])
-    if normalization is not None:
-        vec_env = _frozen_normalization(normalization, vec_env)
-    if vec_env.observation_space != model.observation_space:
+    for owned in ("split", "task_index", "episodes_per_trial", "render_mode"):
+        if owned in (env_kwargs or {}):
+            raise ValueError(f"record_trial sets {owned!r} itself; got env_kwargs[{owned!r}]={env_kwargs[owned]!r}")  # type: ignore[index]
+
+    env: gym.Env = gym.make(env_id, render_mode="rgb_array", split=split, episodes_per_trial=n_episodes, **(env_kwargs or {}))
+    vec_env: VecEnv = DummyVecEnv([lambda: env if wrapper_class is None else wrapper_class(env)])
+    try:
+        tasks = env.get_wrapper_attr("task_sampler").tasks(split)
+        if tasks is not None:  # a finite list: the evaluation's task_index for its `task`-th env
+            env.set_wrapper_attr("task_index", spread_indices(len(tasks), n_tasks)[task])
+        if normalization is not None:
+            vec_env = _frozen_normalization(normalization, vec_env)
+        if vec_env.observation_space != model.observation_space:
+            raise ValueError(
+                f"The model's observation space {model.observation_space!r} does not match {env_id!r}: "
+                f"{vec_env.observation_space!r}. Record with the env (and kwargs) it was trained on."
+            )
+        rate = fps or int(env.metadata.get("render_fps") or 30)
+        stride = math.ceil(GIF_MIN_DELAY_S * rate) if path.suffix.lower() == ".gif" else 1
+        path.parent.mkdir(parents=True, exist_ok=True)
+        timing = {"fps": rate} if path.suffix.lower() == ".mp4" else {"duration": 1000 * stride / rate, "loop": 0}
+        devices = [model.device.index or 0] if model.device.type == "cuda" else []
+        with imageio.get_writer(path, **timing) as writer, th.random.fork_rng(devices=devices):  # type: ignore[arg-type]
+            th.manual_seed(seed)
+            summary = _play(model, vec_env, env, writer, stride, deterministic, seed + task)
+    finally:
         vec_env.close()
-        raise ValueError(
-            f"The model's observation space {model.observation_space!r} does not match {env_id!r}: "
-            f"{vec_env.observation_space!r}. Record with the env (and kwargs) it was trained on."
-        )
+    return {"output": str(path), **summary}
+
+
+def _play(
+    model: BaseAlgorithm, vec_env: VecEnv, env: gym.Env, writer: Any, stride: int, deterministic: bool, seed: int
+) -> dict[str, Any]:
+    """Play one trial, appending every ``stride``-th rendered frame; the trial's last frame is lost to the reset."""
     vec_env.seed(seed)
     obs = vec_env.reset()
     task = vec_env.reset_infos[0].get("task")
-    frames = [_frame(env)]
-    state, episode_start, done = None, np.ones(1, dtype=bool), False
-    info: dict[str, Any] = {}
-    while not done:
+    state, episode_start, info, step, written = None, np.ones(1, dtype=bool), {}, 0, 0
+    while True:
+        if step % stride == 0:
+            writer.append_data(_frame(env))
+            written += 1
         action, state = model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)  # type: ignore[arg-type]
         obs, _, dones, infos = vec_env.step(action)
-        done, info, episode_start = bool(dones[0]), infos[0], dones
-        if not done:  # at the trial's end the VecEnv has already reset the env
-            frames.append(_frame(env))
-    vec_env.close()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    rate = fps or int(env.metadata.get("render_fps") or 30)
-    timing = {"fps": rate} if path.suffix.lower() == ".mp4" else {"duration": 1000 / rate, "loop": 0}
-    try:
-        imageio.mimsave(path, frames, **timing)  # type: ignore[arg-type]
-    except (ImportError, ValueError) as error:
-        raise RuntimeError(f"Could not write {str(path)!r} ({error}); .mp4 needs imageio-ffmpeg, .gif does not") from error
+        step, episode_start, info = step + 1, dones, infos[0]
+        if dones[0]:  # the trial's end: the VecEnv has already reset the env
+            break
     return {
-        "output": str(path),
         "task": task,
         "episode_returns": info.get("episode_returns"),
         "episode_successes": info.get("episode_successes"),
-        "frames": len(frames),
+        "frames": written,
     }
 
 

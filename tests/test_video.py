@@ -19,11 +19,11 @@ def model() -> PPO:
     return PPO("TrMRLPolicy", ENV_ID, n_steps=40, batch_size=40, n_epochs=1, seed=0, policy_kwargs=SMALL)
 
 
-@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
-def test_video_plays_the_evaluated_trial(model, tmp_path, suffix):
-    # evaluate_meta's 4 tasks are test indices 2, 7, 12, 17; the first env has seed 0, as the video.
-    scored = evaluate_meta(model, ENV_ID, n_tasks=4, n_episodes=2, seed=0).per_task[0]
-    summary = record_trial(model, ENV_ID, tmp_path / f"trial{suffix}", task_index=2, n_episodes=2, seed=0)
+@pytest.mark.parametrize(("suffix", "task"), [(".gif", 0), (".mp4", 3)])
+def test_video_plays_the_evaluated_trial(model, tmp_path, suffix, task):
+    # The task-th of evaluate_meta's 4 tasks (test indices 2, 7, 12, 17), with its env seed (seed + task).
+    scored = evaluate_meta(model, ENV_ID, n_tasks=4, n_episodes=2, seed=5).per_task[task]
+    summary = record_trial(model, ENV_ID, tmp_path / f"trial{suffix}", task=task, n_tasks=4, n_episodes=2, seed=5)
     assert summary["task"] == scored["task"]
     np.testing.assert_allclose(summary["episode_returns"], scored["returns"])
     assert summary["frames"] == 2 * 20  # the reset frame + every step but the trial's last
@@ -33,6 +33,13 @@ def test_video_plays_the_evaluated_trial(model, tmp_path, suffix):
     assert frames[0].shape[:2] == (96, 96)
 
 
+def test_gif_frame_delay_is_one_viewers_honour(model, tmp_path):
+    # At 100 fps a GIF keeps every 2nd frame, each shown 20 ms: the video's speed stays right.
+    summary = record_trial(model, ENV_ID, tmp_path / "fast.gif", n_episodes=1, fps=100)
+    assert summary["frames"] == 10
+    assert imageio.get_reader(tmp_path / "fast.gif").get_meta_data()["duration"] == 20
+
+
 def test_video_bad_input(model, tmp_path):
     with pytest.raises(ValueError, match=r"\.avi"):
         record_trial(model, ENV_ID, tmp_path / "trial.avi")
@@ -40,5 +47,9 @@ def test_video_bad_input(model, tmp_path):
         record_trial(model, ENV_ID, tmp_path / "trial.gif", n_episodes=0)
     with pytest.raises(ValueError, match="does not match"):
         record_trial(model, ENV_ID, tmp_path / "trial.gif", env_kwargs={"n_transitions": 3})
-    with pytest.raises(ValueError, match="-1"):
-        record_trial(model, ENV_ID, tmp_path / "trial.gif", task_index=-1)
+    with pytest.raises(ValueError, match="got 4"):
+        record_trial(model, ENV_ID, tmp_path / "trial.gif", task=4, n_tasks=4)
+    with pytest.raises(ValueError, match="fps"):
+        record_trial(model, ENV_ID, tmp_path / "trial.gif", fps=0)
+    with pytest.raises(ValueError, match="task_index"):
+        record_trial(model, ENV_ID, tmp_path / "trial.gif", env_kwargs={"task_index": 1})
