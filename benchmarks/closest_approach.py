@@ -1,0 +1,83 @@
+"""How close a trained MetaWorld run gets to its goals: the smallest ``obj_to_target`` of each task's episode.
+
+MetaWorld counts an episode a success when that distance ever falls under the task's threshold (5 cm for
+Reach); this tells a near miss from a policy that heads elsewhere. Same tasks, seeds and frozen
+normalisation as ``evaluate_meta`` (one episode per task, deterministic).
+
+Usage:
+  python benchmarks/closest_approach.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 --n-tasks 20 \\
+      --output benchmarks/results/ml1_reach.closest.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from sb3_trmrl.evaluation import _frozen_normalization, make_eval_vec_env
+from sb3_trmrl.training import Run
+
+
+def closest_approach(folder: str, split: str, n_tasks: int, seed: int = 0) -> dict[str, list[float]]:
+    """
+    :param folder: a finished run folder of a ``TrMRL-ML1-*`` env
+    :param split: ``"train"`` or ``"test"``
+    :param n_tasks: tasks, spread over the split's goals as in ``evaluate_meta``
+    :param seed: env seed (task k gets ``seed + k``)
+    :return: per task, the smallest distance to the goal (m) and whether the episode succeeded
+    """
+    run = Run.from_folder(folder)
+    model = run.load_model(device="cpu")
+    tasks_env = make_eval_vec_env(run.env_id, n_tasks, 1, split, run.eval_env_kwargs(), run.wrapper_class())
+    stats = run.normalization()
+    vec_env = _frozen_normalization(stats, tasks_env) if stats is not None else tasks_env
+    vec_env.seed(seed)
+    obs = vec_env.reset()
+    closest = np.full(n_tasks, np.inf)
+    success = np.zeros(n_tasks, dtype=bool)
+    active = np.ones(n_tasks, dtype=bool)
+    state, episode_start = None, np.ones(n_tasks, dtype=bool)
+    while active.any():
+        actions, state = model.predict(obs, state=state, episode_start=episode_start, deterministic=True)  # type: ignore[arg-type]
+        obs, _, dones, infos = vec_env.step(actions)
+        episode_start = dones
+        for k in np.flatnonzero(active):
+            closest[k] = min(closest[k], float(infos[k]["obj_to_target"]))
+            success[k] |= bool(infos[k].get("success", 0.0) >= 1.0)
+        active &= ~dones
+    vec_env.close()
+    return {"closest_m": closest.tolist(), "success": success.astype(float).tolist()}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("run", help="run folder")
+    parser.add_argument("--n-tasks", type=int, default=20)
+    parser.add_argument("--output", required=True)
+    args = parser.parse_args()
+    report: dict[str, object] = {
+        "run": args.run,
+        "command": "python benchmarks/closest_approach.py "
+        + " ".join([args.run, "--n-tasks", str(args.n_tasks), "--output", args.output]),
+    }
+    for split in ("train", "test"):
+        result = closest_approach(args.run, split, args.n_tasks)
+        closest = np.array(result["closest_m"])
+        report[split] = {
+            **result,
+            "median_closest_m": float(np.median(closest)),
+            "quartiles_closest_m": [float(q) for q in np.quantile(closest, [0.25, 0.75])],
+            "success_rate": float(np.mean(result["success"])),
+        }
+        print(
+            f"{split}: success {np.mean(result['success']):.2f}, closest approach median {np.median(closest):.3f} m, "
+            f"quartiles {np.quantile(closest, 0.25):.3f}-{np.quantile(closest, 0.75):.3f} m"
+        )
+    Path(args.output).write_text(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()
