@@ -136,7 +136,14 @@ def _play(
 
 
 def _frame(env: gym.Env) -> np.ndarray:
-    frame = env.render()
+    try:
+        frame = env.render()
+    except Exception as error:  # MuJoCo's OpenGL context: the usual failure on a headless machine
+        gl = os.environ.get("MUJOCO_GL")
+        raise RuntimeError(
+            f"Rendering {env.spec.id if env.spec else env!r} failed with MUJOCO_GL={gl!r}: {error}. On a headless "
+            "machine set MUJOCO_GL=egl (GPU) or MUJOCO_GL=osmesa (software, needs the OSMesa library)."
+        ) from error
     if not isinstance(frame, np.ndarray):
         raise RuntimeError(f"{env.spec.id if env.spec else env!r} rendered {type(frame).__name__}, not an RGB array")
     return frame

@@ -53,3 +53,15 @@ def test_video_bad_input(model, tmp_path):
         record_trial(model, ENV_ID, tmp_path / "trial.gif", fps=0)
     with pytest.raises(ValueError, match="task_index"):
         record_trial(model, ENV_ID, tmp_path / "trial.gif", env_kwargs={"task_index": 1})
+
+
+def test_render_failure_names_mujoco_gl(model, tmp_path, monkeypatch):
+    from sb3_trmrl.envs.toy import PointGoalEnv
+
+    def no_context(self):
+        raise RuntimeError("an OpenGL platform library has not been loaded")
+
+    monkeypatch.setattr(PointGoalEnv, "render", no_context)
+    with pytest.raises(RuntimeError, match="MUJOCO_GL"):
+        record_trial(model, ENV_ID, tmp_path / "trial.gif")
+    assert not (tmp_path / "trial.gif").exists()
