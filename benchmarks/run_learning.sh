@@ -13,7 +13,11 @@ $PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1 mlp:0,1 oracle:0,1
 $PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1,2 mlp:0,1,2 oracle:0,1,2
 $PY benchmarks/learning.py TrMRL-PointGoal-v0 --budget 200000 --runs trmrl:0 mlp:0 rl2:0 --output benchmarks/results/pointgoal.json
 $PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1,2 mlp:0,1,2 oracle:0,1,2 rl2:0
-# Queued, not run yet (next: #4's preset checks and #5's ML1-Reach target):
-# $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 mlp:0 --output benchmarks/results/ml1_reach.json
+$PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 2000000 --runs trmrl:0 mlp:0 --output benchmarks/results/ml1_reach.json
+$PY benchmarks/closest_approach.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 --n-tasks 20 --output benchmarks/results/ml1_reach.closest.json
+$PY benchmarks/learning.py TrMRL-HalfCheetahDir-v0 --budget 2000000 --runs trmrl:0 mlp:0 --output benchmarks/results/halfcheetahdir.json
+$PY benchmarks/learning.py TrMRL-AntDir-v0 --budget 2000000 --runs trmrl:0 mlp:0 --output benchmarks/results/antdir.json
+# Queued, not run yet: the oracle on the direction tasks, ML1-Reach at its entry's 5 M steps (meant to resume the 2 M runs from their last checkpoint; not tried)
 # $PY benchmarks/learning.py TrMRL-HalfCheetahDir-v0 --budget 2000000 --runs trmrl:0 mlp:0 oracle:0 --output benchmarks/results/halfcheetahdir.json
 # $PY benchmarks/learning.py TrMRL-AntDir-v0 --budget 2000000 --runs trmrl:0 mlp:0 oracle:0 --output benchmarks/results/antdir.json
+# $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 mlp:0 --output benchmarks/results/ml1_reach.json
