@@ -1,9 +1,14 @@
-"""MetaWorld's own evaluator (``metaworld.evaluation.evaluation``) driven by an sb3_trmrl model.
+"""MetaWorld's own evaluators (``metaworld.evaluation``) driven by an sb3_trmrl model.
 
 MetaWorld's test envs with ``recurrent_info_in_obs=True`` (and raw rewards) observe exactly one TrMRL token,
 ``[s_t, a_{t-1}, r_{t-1}, done_{t-1}]``; :class:`MetaWorldAgent` keeps each env's window of the last N of
 them (cleared when an episode ends, as in the paper's code) and asks the model for actions. The numbers
 are then MetaWorld's: success rate and returns per test task, with its terminate-on-success protocol.
+
+Both MetaWorld evaluators count the first episodes to *finish* across parallel envs and end an episode at
+its first success, so they over-represent short, successful episodes (README, "Results", ML1-Reach);
+compare their numbers only with numbers computed the same way. :func:`sb3_trmrl.evaluate_meta` scores
+every task's episodes.
 """
 
 from __future__ import annotations
@@ -15,9 +20,14 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
+from sb3_trmrl.envs.tasks import check_choice, check_positive_int
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, check_window_space
 
-__all__ = ["MetaWorldAgent", "evaluate_metaworld"]
+__all__ = ["METAWORLD_PROTOCOLS", "MetaWorldAgent", "evaluate_metaworld"]
+
+#: ``evaluation``: MetaWorld's multi-task evaluator on the test tasks; ``metalearning``: its meta-RL protocol
+#: (``metalearning_evaluation``: adaptation episodes on fixed goals, then evaluation episodes on the same goals)
+METAWORLD_PROTOCOLS = ("evaluation", "metalearning")
 
 
 class MetaWorldAgent:
@@ -46,6 +56,22 @@ class MetaWorldAgent:
         """Clear the windows of the envs whose episode ended (``env_mask`` True)."""
         self._tokens[env_mask] = 0.0
         self._n_valid[env_mask] = 0
+
+    # metaworld.evaluation.MetaLearningAgent: TrMRL adapts in context (its window), so parameters never change.
+    def init(self) -> None:
+        """Start a meta-evaluation round: empty every window."""
+        self.reset(np.ones(len(self._tokens), dtype=bool))
+
+    def adapt_action(self, observations: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """An action during MetaWorld's adaptation rollouts (the same policy; no auxiliary outputs)."""
+        return self.eval_action(observations), {}
+
+    def step(self, timestep: Any) -> None:
+        """Clear the windows of the envs whose adaptation episode ended."""
+        self.reset(np.logical_or(timestep.terminated, timestep.truncated))
+
+    def adapt(self) -> None:
+        """No parameter update: the frozen model is the meta-learner."""
 
     def eval_action(self, observations: np.ndarray) -> np.ndarray:
         """Push the current tokens and return the model's actions, ``(n_envs, 4)``."""
@@ -77,32 +103,64 @@ def evaluate_metaworld(
     meta_batch_size: int | None = None,
     seed: int = 0,
     normalization: VecNormalize | str | None = None,
+    protocol: str = "evaluation",
+    num_evals: int = 10,
+    adaptation_episodes: int = 10,
+    evaluation_episodes: int = 3,
 ) -> dict[str, Any]:
     """
-    MetaWorld's ``evaluation`` on the held-out test tasks of ML1 ``name`` (e.g. ``"reach-v3"``) or ``"ML45"``.
+    MetaWorld's evaluator on the held-out test tasks of ML1 ``name`` (e.g. ``"reach-v3"``) or ``"ML45"``.
 
     :param model: a model trained on ``TrMRL-ML1-*`` / ``TrMRL-ML45-v0`` (default ``benchmark_seed`` 0 = ``seed``)
     :param name: an ML1 task name or ``"ML45"``
-    :param num_episodes: episodes per test task class
+    :param num_episodes: episodes per test task class (``protocol="evaluation"``)
     :param meta_batch_size: number of envs (default: 10 for ML1, 5 for ML45; must divide into the classes)
     :param seed: MetaWorld's benchmark and env seed (the goals of ``metaworld.ML1(name, seed)``)
     :param normalization: the training ``VecNormalize`` stats, if any
-    :return: ``{"mean_success_rate", "mean_return", "success_rate_per_task", "returns_per_task"}``
+    :param protocol: one of :data:`METAWORLD_PROTOCOLS`
+    :param num_evals: meta-evaluation rounds, each on newly sampled goals (``protocol="metalearning"``)
+    :param adaptation_episodes: adaptation episodes per env and round (``"metalearning"``)
+    :param evaluation_episodes: evaluation episodes per task class and round (``"metalearning"``)
+    :return: ``{"protocol", "mean_success_rate", "mean_return", "success_rate_per_task"}``, plus
+        ``"returns_per_task"`` for ``"evaluation"``
     """
     import metaworld
-    from metaworld.evaluation import evaluation
+    from metaworld.evaluation import evaluation, metalearning_evaluation
 
+    check_choice("protocol", protocol, METAWORLD_PROTOCOLS)
+    for key, value in [
+        ("num_episodes", num_episodes),
+        ("num_evals", num_evals),
+        ("adaptation_episodes", adaptation_episodes),
+        ("evaluation_episodes", evaluation_episodes),
+    ]:
+        check_positive_int(key, value)
     meta_batch_size = meta_batch_size or (5 if name == "ML45" else 10)
     envs: Any = metaworld.make_ml_envs_test(
         name, seed=seed, meta_batch_size=meta_batch_size, recurrent_info_in_obs=True, normalize_reward_in_recurrent_info=False
     )
     try:
-        envs.call("sample_tasks")  # the pseudorandom task selector sets its tasks only then
         agent = MetaWorldAgent(model, envs.num_envs, normalization)
+        if protocol == "metalearning":
+            success, mean_return, success_per_task = metalearning_evaluation(
+                agent,
+                envs,
+                num_evals=num_evals,
+                adaptation_episodes=adaptation_episodes,
+                evaluation_episodes=evaluation_episodes,
+            )
+            return {
+                "protocol": protocol,
+                "mean_success_rate": success,
+                "mean_return": mean_return,
+                "success_rate_per_task": {task: float(rate) for task, rate in success_per_task.items()},
+            }
+        envs.call("sample_tasks")  # the pseudorandom task selector sets its tasks only then
         success, mean_return, success_per_task, returns = evaluation(agent, envs, num_episodes=num_episodes)
     finally:
         envs.close()
     return {
+        "protocol": protocol,
         "mean_success_rate": success,
         "mean_return": mean_return,
         "success_rate_per_task": success_per_task,

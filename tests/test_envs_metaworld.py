@@ -204,3 +204,18 @@ def test_metaworld_own_evaluator_drives_a_trmrl_model(tmp_path):
     )
     assert set(result["success_rate_per_task"]) == {"reach-v3"}
     assert 0.0 <= result["mean_success_rate"] <= 1.0 and np.isfinite(result["mean_return"])
+    # MetaWorld's meta-RL protocol: adaptation rollouts on fixed goals (the window adapts), then evaluation.
+    meta = evaluate_metaworld(
+        model,
+        "reach-v3",
+        meta_batch_size=2,
+        protocol="metalearning",
+        num_evals=1,
+        adaptation_episodes=1,
+        evaluation_episodes=1,
+        normalization=str(tmp_path / "vecnormalize.pkl"),
+    )
+    assert meta["protocol"] == "metalearning" and set(meta["success_rate_per_task"]) == {"reach-v3"}
+    assert 0.0 <= meta["mean_success_rate"] <= 1.0 and np.isfinite(meta["mean_return"])
+    with pytest.raises(ValueError, match="protocol"):
+        evaluate_metaworld(model, "reach-v3", protocol="maml")
