@@ -45,10 +45,11 @@ def _load_any(path: str, device: str) -> Any:
     raise SystemExit(f"Could not load {path!r}: " + "; ".join(errors))
 
 
-def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any], Any, str | None]:
+def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     """
-    The model of ``args.model`` and what its run folder says about evaluating it: env kwargs, observation
-    wrapper and VecNormalize stats (``args.vecnormalize`` wins); a zip outside a run folder gets none of them.
+    The model of ``args.model`` and the meta-test kwargs shared by ``evaluate`` and ``video``: the command's
+    protocol flags plus what the run folder says (env kwargs, observation wrapper, VecNormalize stats;
+    ``--vecnormalize`` wins); a zip outside a run folder gets none of the latter.
     """
     from sb3_trmrl.training import Run
 
@@ -59,30 +60,29 @@ def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any],
         raise SystemExit(f"No VecNormalize stats at {args.vecnormalize!r}")
     run = Run.of_model(model_path)
     if run is None:
-        return _load_any(str(model_path), args.device), {}, None, args.vecnormalize
-    model = run.load_model(model_path, args.device)
-    return model, run.eval_env_kwargs(), run.wrapper_class(), args.vecnormalize or run.normalization(model_path)
+        model, env_kwargs, wrapper_class, stats = _load_any(str(model_path), args.device), {}, None, args.vecnormalize
+    else:
+        model, env_kwargs, wrapper_class = run.load_model(model_path, args.device), run.eval_env_kwargs(), run.wrapper_class()
+        stats = args.vecnormalize or run.normalization(model_path)
+    return model, {
+        "n_tasks": args.n_tasks,
+        "n_episodes": args.n_episodes,
+        "split": args.split,
+        "deterministic": not args.stochastic,
+        "seed": args.seed,
+        "env_kwargs": {**env_kwargs, **_key_values(args.env_kwargs)},
+        "normalization": stats,
+        "wrapper_class": wrapper_class,
+    }
 
 
 def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
     from sb3_trmrl.evaluation import evaluate_meta
 
     model_path = Path(args.model)
-    model, env_kwargs, wrapper_class, stats = _load_for_evaluation(args)
+    model, protocol = _load_for_evaluation(args)
     start = time.perf_counter()
-    result = evaluate_meta(
-        model,
-        args.env_id,
-        n_tasks=args.n_tasks,
-        n_episodes=args.n_episodes,
-        split=args.split,
-        deterministic=not args.stochastic,
-        seed=args.seed,
-        env_kwargs={**env_kwargs, **_key_values(args.env_kwargs)},
-        normalization=stats,
-        record_features=args.features,
-        wrapper_class=wrapper_class,
-    )
+    result = evaluate_meta(model, args.env_id, record_features=args.features, **protocol)
     print(result.table())
     print(f"({time.perf_counter() - start:.1f} s)")
     output = Path(args.output) if args.output else model_path.parent / "meta_test.json"
@@ -99,24 +99,10 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
 def _video(args: argparse.Namespace) -> dict[str, Any]:
     from sb3_trmrl.video import record_trial
 
-    model, env_kwargs, wrapper_class, stats = _load_for_evaluation(args)
+    model, protocol = _load_for_evaluation(args)
     name = f"trial_{args.split}_task{args.task}of{args.n_tasks}{'_stochastic' if args.stochastic else ''}.mp4"
     output = args.output or str(Path(args.model).parent / name)
-    summary = record_trial(
-        model,
-        args.env_id,
-        output,
-        task=args.task,
-        n_tasks=args.n_tasks,
-        n_episodes=args.n_episodes,
-        split=args.split,
-        deterministic=not args.stochastic,
-        seed=args.seed,
-        env_kwargs={**env_kwargs, **_key_values(args.env_kwargs)},
-        normalization=stats,
-        wrapper_class=wrapper_class,
-        fps=args.fps,
-    )
+    summary = record_trial(model, args.env_id, output, task=args.task, fps=args.fps, **protocol)
     print(f"Task {summary['task']}: episode returns {summary['episode_returns']}")
     if summary["episode_successes"] is not None:
         print(f"successes {summary['episode_successes']}")
