@@ -65,6 +65,13 @@ def _package_hash() -> str:
     return digest.hexdigest()
 
 
+def _cache_file(folder: Path, parts: list[Any]) -> tuple[str, Path]:
+    """The cache key of an evaluation of ``folder``'s final model (``parts`` + the model file + the code) and its file."""
+    stat = (folder / "model.zip").stat()
+    key = json.dumps([*parts, stat.st_mtime_ns, stat.st_size, _package_hash()])
+    return key, folder / "benchmark_eval" / f"{hashlib.sha1(key.encode()).hexdigest()[:16]}.json"
+
+
 def _evaluate(folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, features: bool) -> MetaEvalResult:
     """
     The meta-test of a finished run, cached in the run folder: a re-run of the benchmark (another seed added)
@@ -72,12 +79,7 @@ def _evaluate(folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, feat
     Any change to the package's code invalidates the cache.
     """
     run = Run.from_folder(folder)
-    model_path = folder / "model.zip"
-    stat = model_path.stat()
-    key = json.dumps(
-        [env_id, repr(sorted((env_kwargs or {}).items())), features, stat.st_mtime_ns, stat.st_size, _package_hash()]
-    )
-    cache = folder / "benchmark_eval" / f"{hashlib.sha1(key.encode()).hexdigest()[:16]}.json"
+    key, cache = _cache_file(folder, [env_id, repr(sorted((env_kwargs or {}).items())), features])
     if cache.exists():
         saved = json.loads(cache.read_text())
         result = MetaEvalResult.from_dict(saved["result"])
@@ -130,9 +132,7 @@ def _evaluate_metaworld(folder: Path, env_id: str) -> dict[str, Any] | None:
     name = _metaworld_name(env_id, run)
     if name is None:
         return None
-    stat = (folder / "model.zip").stat()
-    key = json.dumps(["metaworld.evaluation", name, stat.st_mtime_ns, stat.st_size, _package_hash()])
-    cache = folder / "benchmark_eval" / f"{hashlib.sha1(key.encode()).hexdigest()[:16]}.json"
+    key, cache = _cache_file(folder, ["metaworld.evaluation", name])
     if cache.exists():
         return dict(json.loads(cache.read_text())["result"])
     result = evaluate_metaworld(run.load_model(device="cpu"), name, num_episodes=50, normalization=run.normalization())
@@ -143,44 +143,38 @@ def _evaluate_metaworld(folder: Path, env_id: str) -> dict[str, Any] | None:
     return summary
 
 
-def _mean_online_curves(online: dict[str, dict[str, Any]], n_episodes_shown: int = 2) -> dict[str, dict[str, Any]]:
+def _mean_online_curves(by_method: dict[str, list[dict[str, Any]]], n_episodes_shown: int = 2) -> dict[str, dict[str, Any]]:
     """
     The online-adaptation curves averaged over each method's seeds and cut to the first
     ``n_episodes_shown / n_episodes`` of the trial (the first episodes, exactly so when no episode ends early),
     so that the plot stays readable. Curves of different lengths are padded with NaN (no task running).
     """
-    grouped: dict[str, list[np.ndarray]] = {}
-    shown: dict[str, int] = {}
-    for label, result in online.items():
-        method = label.split(" seed ")[0]
-        curve = np.array([np.nan if v is None else v for v in result["reward_per_step"]], dtype=np.float64)
-        grouped.setdefault(method, []).append(curve)
-        cut = -(-len(curve) * min(n_episodes_shown, result["n_episodes"]) // result["n_episodes"])
-        shown[method] = max(shown.get(method, 0), cut)
     merged = {}
-    for method, curves in grouped.items():
+    for method, results in by_method.items():
+        curves = [np.array([np.nan if v is None else v for v in r["reward_per_step"]], dtype=np.float64) for r in results]
+        shown = max(
+            -(-len(curve) * min(n_episodes_shown, r["n_episodes"]) // r["n_episodes"])
+            for curve, r in zip(curves, results, strict=True)
+        )
         padded = np.full((len(curves), max(len(c) for c in curves)), np.nan)
         for row, curve in zip(padded, curves, strict=True):
             row[: len(curve)] = curve
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN steps stay NaN
-            mean = np.nanmean(padded, axis=0)[: shown[method]]
+            mean = np.nanmean(padded, axis=0)[:shown]
         label = f"{method} (mean of {len(curves)} seed{'s' if len(curves) > 1 else ''})"
         merged[label] = {"reward_per_step": [None if np.isnan(v) else float(v) for v in mean]}
     return merged
 
 
-def _mean_adaptation(adaptation: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+def _mean_adaptation(by_method: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, Any]]:
     """
     The per-episode-index returns (and success) of each method, pooled over its seeds' held-out tasks: the
     mean over every (seed, task) trial and, as error bars, their standard deviation, so that the plot shows
     one line per method and every bar means the same thing.
     """
-    grouped: dict[str, list[dict[str, Any]]] = {}
-    for label, result in adaptation.items():
-        grouped.setdefault(label.split(" seed ")[0], []).append(result)
     merged = {}
-    for method, results in grouped.items():
+    for method, results in by_method.items():
         returns = np.array([task["returns"] for r in results for task in r["per_task"]], dtype=np.float64)
         successes = [task["successes"] for r in results for task in r["per_task"]]
         has_success = all(s is not None for s in successes)
@@ -241,7 +235,7 @@ def main() -> None:
         )
 
     methods: dict[str, Any] = {}
-    adaptation, online = {}, {}
+    by_method: dict[str, list[dict[str, Any]]] = {}  # each finished run's MetaEvalResult.to_dict(), by method
     for method, seed in runs:
         folder = RUNS / method / f"{args.env_id}_{seed}"
         if not _finished(folder, args.budget):
@@ -260,8 +254,7 @@ def main() -> None:
             entry.setdefault("metaworld_evaluation", []).append(metaworld_result)
         if ood is not None:
             entry["ood_returns"].append(_evaluate(folder, args.env_id, ood, features=False).returns_per_episode)
-        label = f"{method} seed {seed}"
-        adaptation[label], online[label] = result.to_dict(), result.to_dict()
+        by_method.setdefault(method, []).append(result.to_dict())
         if result.features is not None and result.feature_tasks is not None:
             key, values = task_scalar(result.per_task)
             plot_working_memory_pca(
@@ -307,8 +300,8 @@ def main() -> None:
     labels = [f.parent.name for f in folders]
     if folders:
         plot_learning_curve(folders, output.with_suffix(".learning.png"), labels)
-        plot_adaptation(_mean_adaptation(adaptation), output.with_suffix(".adaptation.png"))
-        plot_online_reward(_mean_online_curves(online), output.with_suffix(".online.png"))
+        plot_adaptation(_mean_adaptation(by_method), output.with_suffix(".adaptation.png"))
+        plot_online_reward(_mean_online_curves(by_method), output.with_suffix(".online.png"))
 
 
 if __name__ == "__main__":
