@@ -181,6 +181,20 @@ def _main_job(args: argparse.Namespace) -> None:
     _plot(argparse.Namespace(run=str(folder)))
 
 
+def _add_meta_test_arguments(parser: argparse.ArgumentParser, n_episodes: int) -> None:
+    """The model, env and meta-test flags that :func:`_load_for_evaluation` reads (``evaluate`` and ``video``)."""
+    parser.add_argument("model", help="a model .zip (its run folder's settings and VecNormalize stats are used)")
+    parser.add_argument("env_id")
+    parser.add_argument("--n-tasks", type=int, default=20, help="held-out tasks of the meta-test")
+    parser.add_argument("--n-episodes", type=int, default=n_episodes)
+    parser.add_argument("--split", default="test", choices=["train", "test"])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--stochastic", action="store_true", help="sample actions (default: mean action)")
+    parser.add_argument("--env-kwargs", nargs="*", help="key:value, e.g. velocity_range:(3,4) for the OOD test")
+    parser.add_argument("--vecnormalize", default=None, help="VecNormalize stats (.pkl)")
+    parser.add_argument("--device", default="auto")
+
+
 def _parser() -> argparse.ArgumentParser:
     from sb3_trmrl.training import METHODS
 
@@ -206,18 +220,9 @@ def _parser() -> argparse.ArgumentParser:
     train.set_defaults(handler=_train)
 
     evaluate = commands.add_parser("evaluate", help="meta-test a model on held-out tasks (table + JSON)")
-    evaluate.add_argument("model", help="a model .zip (its folder's vecnormalize.pkl is used if present)")
-    evaluate.add_argument("env_id")
-    evaluate.add_argument("--n-tasks", type=int, default=20)
-    evaluate.add_argument("--n-episodes", type=int, default=6)
-    evaluate.add_argument("--split", default="test", choices=["train", "test"])
-    evaluate.add_argument("--seed", type=int, default=0)
-    evaluate.add_argument("--stochastic", action="store_true", help="sample actions (default: mean action)")
-    evaluate.add_argument("--env-kwargs", nargs="*", help="key:value, e.g. velocity_range:(3,4) for the OOD test")
-    evaluate.add_argument("--vecnormalize", default=None, help="VecNormalize stats (.pkl)")
+    _add_meta_test_arguments(evaluate, n_episodes=6)
     evaluate.add_argument("--output", default=None, help="JSON path (default: meta_test.json beside the model)")
     evaluate.add_argument("--features", action="store_true", help="also save the working-memory features (for the PCA plot)")
-    evaluate.add_argument("--device", default="auto")
     evaluate.set_defaults(handler=_evaluate)
 
     plot = commands.add_parser("plot", help="PNG plots of a run folder")
@@ -225,19 +230,10 @@ def _parser() -> argparse.ArgumentParser:
     plot.set_defaults(handler=_plot)
 
     video = commands.add_parser("video", help="a video of one trial of evaluate's meta-test (one task, its episodes)")
-    video.add_argument("model", help="a model .zip (its run folder's settings and VecNormalize stats are used)")
-    video.add_argument("env_id")
+    _add_meta_test_arguments(video, n_episodes=2)
     video.add_argument("--task", type=int, default=0, help="which of evaluate's --n-tasks tasks (0 .. n_tasks-1)")
-    video.add_argument("--n-tasks", type=int, default=20, help="the evaluation it replays (evaluate's --n-tasks)")
-    video.add_argument("--n-episodes", type=int, default=2)
-    video.add_argument("--split", default="test", choices=["train", "test"])
-    video.add_argument("--seed", type=int, default=0)
-    video.add_argument("--stochastic", action="store_true", help="sample actions (default: mean action)")
-    video.add_argument("--env-kwargs", nargs="*", help="key:value, e.g. velocity_range:(3,4)")
-    video.add_argument("--vecnormalize", default=None, help="VecNormalize stats (.pkl)")
     video.add_argument("--output", default=None, help=".mp4 or .gif (default: trial_<split>_task<k>of<n>.mp4 by the model)")
     video.add_argument("--fps", type=int, default=None, help="default: the env's render_fps")
-    video.add_argument("--device", default="auto")
     video.set_defaults(handler=_video)
 
     # Listed for --help; main() hands their arguments to the zoo's scripts untouched.
