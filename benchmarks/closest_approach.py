@@ -2,7 +2,9 @@
 
 MetaWorld counts an episode a success when that distance ever falls under the task's threshold (5 cm for
 Reach); this tells a near miss from a policy that heads elsewhere. Same tasks, seeds and frozen
-normalisation as ``evaluate_meta`` (one episode per task, deterministic).
+normalisation as ``evaluate_meta`` (one episode per task, deterministic). It also reports where the
+end effector is at the episode's end (one step before it) against the goals: a policy that adapts spreads its final
+positions like the goals, one that parks at the usual goal region does not.
 
 Usage:
   python benchmarks/closest_approach.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 --n-tasks 20 \\
@@ -27,7 +29,8 @@ def closest_approach(folder: str, split: str, n_tasks: int, seed: int = 0) -> di
     :param split: ``"train"`` or ``"test"``
     :param n_tasks: tasks, spread over the split's goals as in ``evaluate_meta``
     :param seed: env seed (task k gets ``seed + k``)
-    :return: per task, the smallest distance to the goal (m) and whether the episode succeeded
+    :return: per task, the smallest and the final distance to the goal (m), whether the episode succeeded,
+        the end-effector position one step before the end, and the goal
     """
     run = Run.from_folder(folder)
     model = run.load_model(device="cpu")
@@ -37,7 +40,9 @@ def closest_approach(folder: str, split: str, n_tasks: int, seed: int = 0) -> di
     vec_env.seed(seed)
     obs = vec_env.reset()
     closest = np.full(n_tasks, np.inf)
+    final = np.zeros(n_tasks)
     success = np.zeros(n_tasks, dtype=bool)
+    final_hand, goals = np.zeros((n_tasks, 3)), np.zeros((n_tasks, 3))
     active = np.ones(n_tasks, dtype=bool)
     state, episode_start = None, np.ones(n_tasks, dtype=bool)
     while active.any():
@@ -47,9 +52,20 @@ def closest_approach(folder: str, split: str, n_tasks: int, seed: int = 0) -> di
         for k in np.flatnonzero(active):
             closest[k] = min(closest[k], float(infos[k]["obj_to_target"]))
             success[k] |= bool(infos[k].get("success", 0.0) >= 1.0)
+            if dones[k]:
+                final[k] = float(infos[k]["obj_to_target"])
+            else:  # once done, DummyVecEnv has reset the env: keep the state of the step before
+                metaworld_env = tasks_env.envs[k].unwrapped._env  # type: ignore[attr-defined]
+                final_hand[k], goals[k] = metaworld_env.tcp_center, metaworld_env._target_pos
         active &= ~dones
     vec_env.close()
-    return {"closest_m": closest.tolist(), "success": success.astype(float).tolist()}
+    return {
+        "closest_m": closest.tolist(),
+        "final_m": final.tolist(),
+        "success": success.astype(float).tolist(),
+        "final_hand": final_hand.tolist(),
+        "goal": goals.tolist(),
+    }
 
 
 def main() -> None:
@@ -66,15 +82,24 @@ def main() -> None:
     for split in ("train", "test"):
         result = closest_approach(args.run, split, args.n_tasks)
         closest = np.array(result["closest_m"])
-        report[split] = {
+        goals = np.array(result["goal"])
+        summary = {
             **result,
             "median_closest_m": float(np.median(closest)),
             "quartiles_closest_m": [float(q) for q in np.quantile(closest, [0.25, 0.75])],
+            "median_final_m": float(np.median(result["final_m"])),
             "success_rate": float(np.mean(result["success"])),
+            "final_hand_std_m": np.std(result["final_hand"], axis=0).tolist(),
+            "goal_std_m": goals.std(axis=0).tolist(),
+            "median_goal_to_mean_goal_m": float(np.median(np.linalg.norm(goals - goals.mean(axis=0), axis=1))),
         }
+        report[split] = summary
         print(
             f"{split}: success {np.mean(result['success']):.2f}, closest approach median {np.median(closest):.3f} m, "
-            f"quartiles {np.quantile(closest, 0.25):.3f}-{np.quantile(closest, 0.75):.3f} m"
+            f"quartiles {np.quantile(closest, 0.25):.3f}-{np.quantile(closest, 0.75):.3f} m; final distance median "
+            f"{summary['median_final_m']:.3f} m, goals to their mean "
+            f"{summary['median_goal_to_mean_goal_m']:.3f} m; std per axis of the final hand "
+            f"{np.round(np.std(result['final_hand'], axis=0), 3)} m, of the goals {np.round(goals.std(axis=0), 3)} m"
         )
     Path(args.output).write_text(json.dumps(report, indent=2))
 

@@ -15,9 +15,14 @@ $PY benchmarks/learning.py TrMRL-PointGoal-v0 --budget 200000 --runs trmrl:0 mlp
 $PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1,2 mlp:0,1,2 oracle:0,1,2 rl2:0
 $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 2000000 --runs trmrl:0 mlp:0 --output benchmarks/results/ml1_reach.json
 $PY benchmarks/closest_approach.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 --n-tasks 20 --output benchmarks/results/ml1_reach.closest.json
+$PY benchmarks/closest_approach.py benchmarks/runs/mlp/TrMRL-ML1-Reach-v0_0 --n-tasks 20 --output benchmarks/results/ml1_reach.closest_mlp.json
+$PY benchmarks/window_controller.py --output benchmarks/results/ml1_reach.window_controller.json
+$PY -m sb3_trmrl evaluate benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0/model.zip TrMRL-ML1-Reach-v0 --stochastic --n-episodes 6 --output benchmarks/results/ml1_reach.stochastic_trmrl.json
+$PY -m sb3_trmrl evaluate benchmarks/runs/mlp/TrMRL-ML1-Reach-v0_0/model.zip TrMRL-ML1-Reach-v0 --stochastic --n-episodes 6 --output benchmarks/results/ml1_reach.stochastic_mlp.json
 $PY benchmarks/learning.py TrMRL-HalfCheetahDir-v0 --budget 2000000 --runs trmrl:0 mlp:0 --output benchmarks/results/halfcheetahdir.json
 $PY benchmarks/learning.py TrMRL-AntDir-v0 --budget 2000000 --runs trmrl:0 mlp:0 --output benchmarks/results/antdir.json
 $PY benchmarks/learning.py TrMRL-HalfCheetahDir-v0 --budget 2000000 --runs trmrl:0 mlp:0 oracle:0 --output benchmarks/results/halfcheetahdir.json
 $PY benchmarks/learning.py TrMRL-AntDir-v0 --budget 2000000 --runs trmrl:0 mlp:0 oracle:0 --output benchmarks/results/antdir.json
+$PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 2000000 --runs trmrl:0 mlp:0 oracle:0 --output benchmarks/results/ml1_reach.json
 # Queued, not run yet: ML1-Reach at its entry's 5 M steps (meant to resume the 2 M runs from their last checkpoint; not tried)
 # $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 mlp:0 --output benchmarks/results/ml1_reach.json
