@@ -39,6 +39,10 @@ class MetaEvalResult:
     :param reward_per_step: mean reward at each timestep of a trial (the online-adaptation curve; NaN where
         no task's trial lasted that long)
     :param per_task: for each task, its description, per-episode returns and successes
+    :param deterministic: whether the actions were the policy's mean (None: not recorded, a result saved
+        before sb3_trmrl recorded it)
+    :param seed: the envs' seed (task k got ``seed + k``) and the action sampler's
+    :param env_kwargs: the extra env kwargs evaluated on (e.g. the OOD ``velocity_range``), None for none
     :param features: optional current-token transformer outputs, ``(n_records, d_model)`` (for the PCA plot)
     :param feature_tasks: the task index of each row of ``features``
     """
@@ -53,6 +57,9 @@ class MetaEvalResult:
     success_std_per_episode: list[float] | None
     reward_per_step: list[float]
     per_task: list[dict[str, Any]]
+    deterministic: bool | None = None
+    seed: int | None = None
+    env_kwargs: dict[str, Any] | None = None
     features: np.ndarray | None = field(default=None, repr=False)
     feature_tasks: np.ndarray | None = field(default=None, repr=False)
 
@@ -77,8 +84,10 @@ class MetaEvalResult:
 
     def table(self) -> str:
         """A per-episode-index table as text."""
+        actions = {True: ", mean actions", False: ", sampled actions", None: ""}[self.deterministic]
+        kwargs = f", env_kwargs={self.env_kwargs!r}" if self.env_kwargs else ""
         lines = [
-            f"{self.env_id} ({self.split} split): {self.n_tasks} tasks x {self.n_episodes} episodes",
+            f"{self.env_id} ({self.split} split{kwargs}): {self.n_tasks} tasks x {self.n_episodes} episodes{actions}",
             "episode  return (mean ± std)  success",
         ]
         for k, (mean, std) in enumerate(zip(self.returns_per_episode, self.returns_std_per_episode, strict=True)):
@@ -205,7 +214,9 @@ def evaluate_meta(
     devices = [model.device.index or 0] if model.device.type == "cuda" else []
     with th.random.fork_rng(devices=devices):
         th.manual_seed(seed)
-        return _run_trials(model, vec_env, tasks_env, env_id, split, n_episodes, deterministic, seed, record_features)
+        result = _run_trials(model, vec_env, tasks_env, env_id, split, n_episodes, deterministic, seed, record_features)
+    result.deterministic, result.seed, result.env_kwargs = deterministic, seed, dict(env_kwargs) if env_kwargs else None
+    return result
 
 
 def _run_trials(

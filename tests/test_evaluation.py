@@ -51,6 +51,18 @@ def test_result_round_trips_through_json(model):
     assert loaded.table() == result.table()
 
 
+def test_result_records_how_it_was_evaluated(model):
+    sampled = evaluate_meta(model, ENV_ID, n_tasks=1, n_episodes=1, deterministic=False, seed=3)
+    assert (sampled.deterministic, sampled.seed, sampled.env_kwargs) == (False, 3, None)
+    assert "sampled actions" in sampled.table()
+    mean = evaluate_meta(model, ENV_ID, n_tasks=1, n_episodes=1)
+    assert (mean.deterministic, mean.seed) == (True, 0) and "mean actions" in mean.table()
+    # A result saved before these fields existed still loads; it just does not say.
+    old = {k: v for k, v in mean.to_dict().items() if k not in ("deterministic", "seed", "env_kwargs")}
+    loaded = MetaEvalResult.from_dict(old)
+    assert loaded.deterministic is None and "actions" not in loaded.table()
+
+
 def test_train_split_draws_seeded_tasks(model):
     first = evaluate_meta(model, ENV_ID, n_tasks=3, n_episodes=1, split="train", seed=4)
     again = evaluate_meta(model, ENV_ID, n_tasks=3, n_episodes=1, split="train", seed=4)
@@ -91,6 +103,7 @@ def test_ood_kwargs_and_wrapper():
     assert [t["task"]["goal_velocity"] for t in ood.per_task] == pytest.approx(
         [3.275, 3.775]
     )  # 2 of the 20 OOD test velocities
+    assert ood.env_kwargs == {"velocity_range": (3, 4)} and "env_kwargs={'velocity_range': (3, 4)}" in ood.table()
 
 
 def test_bad_input(model):
