@@ -40,6 +40,8 @@ TrMRL-AntDir-v0:
   gamma: 0.92              # paper
   policy_kwargs: "dict(preset='cpu', init_std=0.5, value_function='shared', output_weights_scale=0.01)"
 
+# MetaWorld: checked on Reach at 2 M steps, where it does NOT learn yet (15 % held-out success; the oracle
+# reaches 95 % with these PPO settings): README, Results. The 5 M budget below is untested.
 TrMRL-ML1-Reach-v0: &metaworld
   policy: TrMRLPolicy
   n_envs: 4
