@@ -42,7 +42,8 @@ class MetaEvalResult:
     :param deterministic: whether the actions were the policy's mean (None: not recorded, a result saved
         before sb3_trmrl recorded it)
     :param seed: the envs' seed (task k got ``seed + k``) and the action sampler's
-    :param env_kwargs: the extra env kwargs evaluated on (e.g. the OOD ``velocity_range``), None for none
+    :param env_kwargs: the extra env kwargs evaluated on (e.g. the OOD ``velocity_range``), None for none; stored
+        as JSON would hold them (tuples as lists, other non-JSON values as their ``repr``)
     :param features: optional current-token transformer outputs, ``(n_records, d_model)`` (for the PCA plot)
     :param feature_tasks: the task index of each row of ``features``
     """
@@ -215,7 +216,9 @@ def evaluate_meta(
     with th.random.fork_rng(devices=devices):
         th.manual_seed(seed)
         result = _run_trials(model, vec_env, tasks_env, env_id, split, n_episodes, deterministic, seed, record_features)
-    result.deterministic, result.seed, result.env_kwargs = deterministic, seed, dict(env_kwargs) if env_kwargs else None
+    result.deterministic, result.seed = deterministic, seed
+    # JSON-normal (tuples as lists, other non-JSON values as their repr), so that a saved result reloads as it was
+    result.env_kwargs = json.loads(json.dumps(env_kwargs, default=repr)) if env_kwargs else None
     return result
 
 

@@ -103,7 +103,9 @@ def test_ood_kwargs_and_wrapper():
     assert [t["task"]["goal_velocity"] for t in ood.per_task] == pytest.approx(
         [3.275, 3.775]
     )  # 2 of the 20 OOD test velocities
-    assert ood.env_kwargs == {"velocity_range": (3, 4)} and "env_kwargs={'velocity_range': (3, 4)}" in ood.table()
+    assert ood.env_kwargs == {"velocity_range": [3, 4]} and "env_kwargs={'velocity_range': [3, 4]}" in ood.table()
+    loaded = MetaEvalResult.from_dict(json.loads(json.dumps(ood.to_dict())))
+    assert loaded.to_dict() == ood.to_dict() and loaded.table() == ood.table()
 
 
 def test_bad_input(model):
