@@ -29,8 +29,9 @@ def closest_approach(folder: str, split: str, n_tasks: int, seed: int = 0) -> di
     :param split: ``"train"`` or ``"test"``
     :param n_tasks: tasks, spread over the split's goals as in ``evaluate_meta``
     :param seed: env seed (task k gets ``seed + k``)
-    :return: per task, the smallest and the final distance to the goal (m), whether the episode succeeded,
-        the end-effector position one step before the end, and the goal
+    :return: per task, the smallest distance to the goal (m), whether the episode succeeded, and at the step
+        before the episode's last (the last state the env still holds): the distance, the end-effector
+        position and the goal
     """
     run = Run.from_folder(folder)
     model = run.load_model(device="cpu")
@@ -52,11 +53,10 @@ def closest_approach(folder: str, split: str, n_tasks: int, seed: int = 0) -> di
         for k in np.flatnonzero(active):
             closest[k] = min(closest[k], float(infos[k]["obj_to_target"]))
             success[k] |= bool(infos[k].get("success", 0.0) >= 1.0)
-            if dones[k]:
-                final[k] = float(infos[k]["obj_to_target"])
-            else:  # once done, DummyVecEnv has reset the env: keep the state of the step before
+            if not dones[k]:  # once done, DummyVecEnv has reset the env: keep the state of the step before
                 metaworld_env = tasks_env.envs[k].unwrapped._env  # type: ignore[attr-defined]
                 final_hand[k], goals[k] = metaworld_env.tcp_center, metaworld_env._target_pos
+                final[k] = float(infos[k]["obj_to_target"])
         active &= ~dones
     vec_env.close()
     return {

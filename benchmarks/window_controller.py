@@ -1,9 +1,10 @@
 """Is ML1-Reach solvable from TrMRL's 5-transition window? A hand-written controller that reads only that window.
 
 The controller sees exactly the policy's observation (the last N tokens ``[s_t, a_{t-1}, r_{t-1}, done]`` of
-the current episode, no goal): it fits ``r ≈ c + g · hand_position`` by least squares over the window's valid
-tokens (the reward of a step belongs to the hand position it produced), moves the hand along ``g``, and adds
-uniform noise so that the window's positions span 3-D and ``g`` stays identifiable. It runs through
+the current episode, no goal): it fits ``r ≈ c + g · hand_position`` by least squares over the window's
+tokens that carry a reward (the reward of a step belongs to the hand position it produced; an episode's
+first token holds a placeholder 0) and moves the hand along ``g``; optional uniform noise (``--noise``) makes
+the window's positions span 3-D. Without it, the fit is a minimum-norm one along the recent path. It runs through
 ``evaluate_meta`` (same held-out goals, seeds and metrics as the trained models) with ``deterministic=True``;
 its noise comes from its own seeded generator, so the numbers repeat.
 
@@ -49,7 +50,9 @@ class WindowGradientController:
         self.rng = np.random.default_rng(seed)
 
     def _direction(self, tokens: np.ndarray, mask: np.ndarray) -> np.ndarray:
-        valid = tokens[mask > 0.5]
+        # an episode's first token is [s_0, 0, 0, 0]; every real step has a nonzero action or reward (Reach's is > 0)
+        first = (tokens[:, self.layout.action] == 0).all(axis=1) & (tokens[:, self.layout.reward] == 0)
+        valid = tokens[(mask > 0.5) & ~first]
         if len(valid) < 4:  # 3-D gradient + intercept: move towards the goal region (+y) until the window can fit it
             return np.array([0.0, 1.0, 0.0])
         design = np.c_[np.ones(len(valid)), valid[:, HAND]]
@@ -78,7 +81,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--noise", type=float, nargs="+", default=[0.0, 0.3, 0.6])
     parser.add_argument("--n-tasks", type=int, default=20)
-    parser.add_argument("--n-episodes", type=int, default=1, help="episodes per task (the window is cleared at each)")
+    parser.add_argument("--n-episodes", type=int, default=6, help="episodes per task (the window is cleared at each)")
     parser.add_argument("--output", required=True)
     args = parser.parse_args()
     probe = gym.make(ENV_ID)
