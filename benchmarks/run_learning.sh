@@ -17,6 +17,7 @@ $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 2000000 --runs trmrl:0 ml
 $PY benchmarks/closest_approach.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 --n-tasks 20 --output benchmarks/results/ml1_reach.closest.json
 $PY benchmarks/closest_approach.py benchmarks/runs/mlp/TrMRL-ML1-Reach-v0_0 --n-tasks 20 --output benchmarks/results/ml1_reach.closest_mlp.json
 $PY benchmarks/window_controller.py --output benchmarks/results/ml1_reach.window_controller.json
+$PY benchmarks/metaworld_protocols.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 reach-v3 --protocol metalearning --output benchmarks/results/ml1_reach.metaworld_metalearning.json
 $PY -m sb3_trmrl evaluate benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0/model.zip TrMRL-ML1-Reach-v0 --stochastic --n-episodes 6 --output benchmarks/results/ml1_reach.stochastic_trmrl.json
 $PY -m sb3_trmrl evaluate benchmarks/runs/mlp/TrMRL-ML1-Reach-v0_0/model.zip TrMRL-ML1-Reach-v0 --stochastic --n-episodes 6 --output benchmarks/results/ml1_reach.stochastic_mlp.json
 $PY benchmarks/learning.py TrMRL-HalfCheetahDir-v0 --budget 2000000 --runs trmrl:0 mlp:0 --output benchmarks/results/halfcheetahdir.json
