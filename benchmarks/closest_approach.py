@@ -99,7 +99,7 @@ def main() -> None:
             f"quartiles {np.quantile(closest, 0.25):.3f}-{np.quantile(closest, 0.75):.3f} m; final distance median "
             f"{summary['median_final_m']:.3f} m, goals to their mean "
             f"{summary['median_goal_to_mean_goal_m']:.3f} m; std per axis of the final hand "
-            f"{np.round(np.std(result['final_hand'], axis=0), 3)} m, of the goals {np.round(goals.std(axis=0), 3)} m"
+            f"{np.round(summary['final_hand_std_m'], 3)} m, of the goals {np.round(summary['goal_std_m'], 3)} m"
         )
     Path(args.output).write_text(json.dumps(report, indent=2))
 
