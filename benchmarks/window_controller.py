@@ -85,11 +85,8 @@ def main() -> None:
     parser.add_argument("--output", required=True)
     args = parser.parse_args()
     probe = gym.make(ENV_ID)
-    window_space = probe.observation_space
-    obs_dim = probe.unwrapped.observation_space.shape[0]  # type: ignore[index]
-    action_dim = probe.action_space.shape[0]  # type: ignore[index]
+    window_space, layout = probe.observation_space, probe.get_wrapper_attr("layout")  # the window wrapper's own layout
     probe.close()
-    layout = TransitionLayout(obs_dim, action_dim)
     flags = ["--noise", *map(str, args.noise), "--n-tasks", str(args.n_tasks), "--n-episodes", str(args.n_episodes)]
     report: dict[str, Any] = {
         "env_id": ENV_ID,
