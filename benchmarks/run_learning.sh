@@ -25,7 +25,7 @@ $PY benchmarks/learning.py TrMRL-AntDir-v0 --budget 2000000 --runs trmrl:0 mlp:0
 $PY benchmarks/learning.py TrMRL-HalfCheetahDir-v0 --budget 2000000 --runs trmrl:0 mlp:0 oracle:0 --output benchmarks/results/halfcheetahdir.json
 $PY benchmarks/learning.py TrMRL-AntDir-v0 --budget 2000000 --runs trmrl:0 mlp:0 oracle:0 --output benchmarks/results/antdir.json
 $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 2000000 --runs trmrl:0 mlp:0 oracle:0 --output benchmarks/results/ml1_reach.json
-# In progress (session 4 trained RL² seed 1 part of the way; re-running this line resumes it from its checkpoint):
-# $PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1,2 mlp:0,1,2 oracle:0,1,2 rl2:0,1
+# RL² seed 1 (trained over two sessions, resumed from its 700k checkpoint):
+$PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1,2 mlp:0,1,2 oracle:0,1,2 rl2:0,1
 # Queued, not run yet: ML1-Reach at its entry's 5 M steps (meant to resume the 2 M runs from their last checkpoint; not tried)
 # $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 mlp:0 --output benchmarks/results/ml1_reach.json
