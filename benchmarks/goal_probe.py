@@ -33,7 +33,7 @@ SUCCESS_RADIUS_M = 0.05  # Reach's success threshold
 
 
 def collect(
-    folder: str, split: str, n_episodes: int, seed: int, benchmark_seed: int | None = None
+    folder: str, split: str, n_episodes: int, seed: int, benchmark_seed: int | None = None, held_out: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """
     :param folder: a finished ``TrMRL-ML1-Reach-v0`` run folder
@@ -41,6 +41,7 @@ def collect(
     :param n_episodes: episodes per goal
     :param seed: env and action-sampling seed
     :param benchmark_seed: ``metaworld.ML1``'s seed, which draws the 50 goals (None: the run's own)
+    :param held_out: goals ``(n, 3)`` these must not include (checked before any rollout)
     :return: raw full windows ``(n, N, D)`` and their goals ``(n, 3)``
     """
     run = Run.from_folder(folder)
@@ -54,6 +55,9 @@ def collect(
     vec_env.seed(seed)
     obs = vec_env.reset()
     goals = np.array([env.unwrapped._env._target_pos for env in tasks_env.envs])  # type: ignore[attr-defined]
+    if held_out is not None and np.linalg.norm(goals[:, None] - held_out[None], axis=-1).min() < 1e-6:
+        # metaworld.ML1(seed=b) draws its test goals with seed b + 1, so seed 1's train goals are seed 0's test goals
+        raise ValueError(f"benchmark seed {benchmark_seed}'s train goals include held-out goals; leave it out")
     windows, targets = [], []
     active = np.ones(n_goals, dtype=bool)
     while active.any():
@@ -127,21 +131,19 @@ def main() -> None:
     parser.add_argument("--output", required=True)
     args = parser.parse_args()
     start = time.perf_counter()
-    parts = [collect(args.run, "train", args.train_episodes, seed=0)]
-    parts += [collect(args.run, "train", args.train_episodes, seed=0, benchmark_seed=b) for b in args.train_benchmark_seeds]
-    w_train, g_train = np.concatenate([w for w, _ in parts]), np.concatenate([g for _, g in parts])
     w_test, g_test = collect(args.run, "test", args.test_episodes, seed=1)
-    for seed, (_, goals) in zip(args.train_benchmark_seeds, parts[1:], strict=True):
-        if np.linalg.norm(np.unique(goals, axis=0)[:, None] - np.unique(g_test, axis=0)[None], axis=-1).min() < 1e-6:
-            # metaworld.ML1(seed=b) draws its test goals with seed b + 1, so seed 1's train goals are seed 0's test goals
-            raise ValueError(f"benchmark seed {seed}'s train goals include held-out goals; leave it out")
+    parts = [collect(args.run, "train", args.train_episodes, seed=0)]
+    parts += [
+        collect(args.run, "train", args.train_episodes, seed=0, benchmark_seed=b, held_out=g_test)
+        for b in args.train_benchmark_seeds
+    ]
+    w_train, g_train = np.concatenate([w for w, _ in parts]), np.concatenate([g for _, g in parts])
+    seeds = args.train_benchmark_seeds
     report: dict[str, Any] = {
         "run": args.run,
         "command": f"python benchmarks/goal_probe.py {args.run} --train-episodes {args.train_episodes} "
         f"--test-episodes {args.test_episodes} --steps {args.steps} "
-        + "".join(
-            f"--train-benchmark-seeds {' '.join(map(str, args.train_benchmark_seeds))} " if args.train_benchmark_seeds else ""
-        )
+        + (f"--train-benchmark-seeds {' '.join(map(str, seeds))} " if seeds else "")
         + f"--output {args.output}",
         "train_goals": 50 * len(parts),
         "samples": {"train": len(w_train), "test": len(w_test)},
