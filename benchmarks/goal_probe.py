@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_trmrl.evaluation import _frozen_normalization, make_eval_vec_env
@@ -30,13 +31,21 @@ from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY
 from sb3_trmrl.training import Run
 
 SUCCESS_RADIUS_M = 0.05  # Reach's success threshold
+GOALS_PER_SPLIT = 50  # metaworld.ML1's train and test goals per task
 
 
 def collect(
-    folder: str, split: str, n_episodes: int, seed: int, benchmark_seed: int | None = None, held_out: np.ndarray | None = None
+    run: Run,
+    model: BaseAlgorithm,
+    split: str,
+    n_episodes: int,
+    seed: int,
+    benchmark_seed: int | None = None,
+    held_out: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """
-    :param folder: a finished ``TrMRL-ML1-Reach-v0`` run folder
+    :param run: a finished ``TrMRL-ML1-Reach-v0`` run
+    :param model: its model (reseeded with ``seed`` here)
     :param split: ``"train"`` or ``"test"`` goals (all 50 of the split, one trial each)
     :param n_episodes: episodes per goal
     :param seed: env and action-sampling seed
@@ -44,12 +53,9 @@ def collect(
     :param held_out: goals ``(n, 3)`` these must not include (checked before any rollout)
     :return: raw full windows ``(n, N, D)`` and their goals ``(n, 3)``
     """
-    run = Run.from_folder(folder)
-    model = run.load_model(device="cpu")
     model.set_random_seed(seed)
-    n_goals = 50
     env_kwargs = run.eval_env_kwargs() | ({} if benchmark_seed is None else {"benchmark_seed": benchmark_seed})
-    tasks_env = make_eval_vec_env(run.env_id, n_goals, n_episodes, split, env_kwargs, run.wrapper_class())
+    tasks_env = make_eval_vec_env(run.env_id, GOALS_PER_SPLIT, n_episodes, split, env_kwargs, run.wrapper_class())
     stats = run.normalization()
     vec_env = _frozen_normalization(stats, tasks_env) if stats is not None else tasks_env
     vec_env.seed(seed)
@@ -59,7 +65,7 @@ def collect(
         # metaworld.ML1(seed=b) draws its test goals with seed b + 1, so seed 1's train goals are seed 0's test goals
         raise ValueError(f"benchmark seed {benchmark_seed}'s train goals include held-out goals; leave it out")
     windows, targets = [], []
-    active = np.ones(n_goals, dtype=bool)
+    active = np.ones(GOALS_PER_SPLIT, dtype=bool)
     while active.any():
         raw = vec_env.get_original_obs() if isinstance(vec_env, VecNormalize) else obs
         assert isinstance(raw, dict)
@@ -131,10 +137,12 @@ def main() -> None:
     parser.add_argument("--output", required=True)
     args = parser.parse_args()
     start = time.perf_counter()
-    w_test, g_test = collect(args.run, "test", args.test_episodes, seed=1)
-    parts = [collect(args.run, "train", args.train_episodes, seed=0)]
+    run = Run.from_folder(args.run)
+    model = run.load_model(device="cpu")
+    w_test, g_test = collect(run, model, "test", args.test_episodes, seed=1)
+    parts = [collect(run, model, "train", args.train_episodes, seed=0)]
     parts += [
-        collect(args.run, "train", args.train_episodes, seed=0, benchmark_seed=b, held_out=g_test)
+        collect(run, model, "train", args.train_episodes, seed=0, benchmark_seed=b, held_out=g_test)
         for b in args.train_benchmark_seeds
     ]
     w_train, g_train = np.concatenate([w for w, _ in parts]), np.concatenate([g for _, g in parts])
@@ -145,7 +153,7 @@ def main() -> None:
         f"--test-episodes {args.test_episodes} --steps {args.steps} "
         + (f"--train-benchmark-seeds {' '.join(map(str, seeds))} " if seeds else "")
         + f"--output {args.output}",
-        "train_goals": 50 * len(parts),
+        "train_goals": GOALS_PER_SPLIT * len(parts),
         "samples": {"train": len(w_train), "test": len(w_test)},
         "mean_goal": _scores(np.broadcast_to(g_train.mean(axis=0), g_test.shape), g_test),
     }
