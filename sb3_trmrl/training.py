@@ -309,6 +309,11 @@ def train(
     else:
         folder, checkpoint = _new_run_folder(base), None
         hyperparams = {**load_hyperparams(conf_file or CONFIG_DIR / default_conf, env_id), **(overrides or {})}
+    if not isinstance(hyperparams.get("env_kwargs") or {}, dict):
+        raise ValueError(
+            f"env_kwargs must be a dict, got {hyperparams['env_kwargs']!r}; on the command line write a dict literal,"
+            " e.g. --params \"env_kwargs:{'train_goals': 'fresh'}\""
+        )
     total = int(n_timesteps if n_timesteps is not None else float(hyperparams.get("n_timesteps", 1e6)))
     run = Run(env_id, method, algo, hyperparams, seed, folder)
     run.folder.mkdir(parents=True, exist_ok=True)

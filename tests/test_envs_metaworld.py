@@ -128,6 +128,46 @@ def test_ml1_same_seed_same_observations_and_tasks():
     assert tasks_c != tasks_a
 
 
+def test_ml1_fresh_train_goals():
+    env = _make_reach(train_goals="fresh", episode_length=3, episodes_per_trial=1)
+    inner = env.unwrapped
+    listed = MetaWorldML1Env("reach-v3")
+    benchmark_train = {tuple(listed.task_sampler.describe(task)["rand_vec"]) for task in listed.task_sampler.tasks("train")}
+    box = inner._env._random_reset_space  # where MetaWorld draws reach's object and goal positions
+    goals = []
+    for seed in range(6):
+        _, info = env.reset(seed=seed)
+        task = info["task"]
+        assert task["split"] == "train" and task["task_index"] is None and json.loads(json.dumps(task)) == task
+        rand_vec = np.array(task["rand_vec"])
+        assert np.all(rand_vec >= box.low) and np.all(rand_vec <= box.high)
+        assert np.linalg.norm(rand_vec[:2] - rand_vec[3:5]) >= 0.15  # reach's own rejection rule
+        np.testing.assert_allclose(inner._env._target_pos, rand_vec[3:])  # the drawn goal is the one set
+        env.step(env.action_space.sample())
+        goals.append(tuple(task["rand_vec"]))
+    assert len(set(goals)) == 6 and not set(goals) & benchmark_train
+    _, info = env.reset(seed=2)
+    assert tuple(info["task"]["rand_vec"]) == goals[2]  # same seed, same goal
+    # The test split is ML1's held-out goals, as without fresh goals; the train split has no index.
+    assert inner.task_sampler.tasks("test") == listed.task_sampler.tasks("test")
+    test_env = _make_reach(train_goals="fresh", split="test", task_index=4)
+    assert test_env.reset(seed=0)[1]["task"] == listed.task_sampler.describe(listed.task_sampler.tasks("test")[4])
+    with pytest.raises(ValueError, match="continuous distribution"):
+        _make_reach(train_goals="fresh", task_index=0)
+    with pytest.raises(ValueError, match="'everywhere'"):
+        _make_reach(train_goals="everywhere")
+    env.close()
+
+
+def test_oracle_sees_fresh_goals():
+    from sb3_trmrl.wrappers import TaskObservationWrapper
+
+    env = TaskObservationWrapper(_make_reach(train_goals="fresh", episode_length=3, episodes_per_trial=1))
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (39 + 6,)
+    np.testing.assert_allclose(obs[39:], info["task"]["rand_vec"], rtol=1e-6)
+
+
 def test_ml1_task_index_picks_the_test_goal():
     env = gym.make("TrMRL-ML1-Reach-v0", split="test", task_index=7)
     sampler = env.unwrapped.task_sampler

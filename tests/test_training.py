@@ -97,6 +97,12 @@ def test_resume_without_checkpoint(tmp_path):
         train(ENV_ID, n_timesteps=80, log_folder=tmp_path, resume=True, progress_bar=False, verbose=0, overrides=TINY)
 
 
+def test_env_kwargs_must_be_a_dict(tmp_path):
+    overrides = {**TINY, "env_kwargs": "dict(n_transitions=3)"}  # a string, as --params leaves a dict(...) call
+    with pytest.raises(ValueError, match=r"env_kwargs must be a dict, got 'dict\(n_transitions=3\)'"):
+        train(ENV_ID, n_timesteps=80, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=overrides)
+
+
 def test_bad_env_id_and_method(tmp_path):
     with pytest.raises(ValueError, match="Unknown env id 'TrMRL-Nope-v0'"):
         train("TrMRL-Nope-v0", log_folder=tmp_path)

@@ -5,6 +5,9 @@ the *test* goals (``shared/reference/ecosystem.md`` §4). Instead each env holds
 ML1 has 50 train and 50 different held-out test goal variations of one task; ML45 has 45 train classes x 50
 variations and 5 held-out classes x 50 variations. A benchmark is built once per process and
 ``(name, seed)`` (ML45 takes about 30 s). The goal is hidden: the last 3 observation dims are zeros.
+
+ML1 can also meta-train on a fresh goal per trial (``train_goals="fresh"``, drawn the way MetaWorld draws its
+50), a deviation from MetaWorld's protocol that keeps the 50 held-out test goals.
 """
 
 from __future__ import annotations
@@ -25,9 +28,12 @@ except ImportError as error:  # pragma: no cover - depends on the installed extr
         "The TrMRL MetaWorld envs need MetaWorld: pip install 'sb3_trmrl[metaworld]' (metaworld==3.1.1 with mujoco==3.3.0)"
     ) from error
 
-from sb3_trmrl.envs.tasks import ListTaskSampler
+from sb3_trmrl.envs.tasks import ListTaskSampler, TaskSampler, check_choice
 
-__all__ = ["ML1_TASK_NAMES", "MetaWorldML1Env", "MetaWorldML45Env", "get_benchmark"]
+__all__ = ["ML1_TASK_NAMES", "TRAIN_GOALS", "FreshGoalTaskSampler", "MetaWorldML1Env", "MetaWorldML45Env", "get_benchmark"]
+
+#: the valid ``train_goals`` values of :class:`MetaWorldML1Env`
+TRAIN_GOALS = ("benchmark", "fresh")
 
 #: the valid ``task_name`` values of :class:`MetaWorldML1Env` (all v3 envs)
 ML1_TASK_NAMES: list[str] = sorted(metaworld.ML1.ENV_NAMES)
@@ -60,24 +66,75 @@ def _task_sampler(benchmark: metaworld.Benchmark) -> ListTaskSampler:
     return ListTaskSampler(splits["train"], splits["test"], describe)
 
 
+class FreshGoalTaskSampler(TaskSampler):
+    """
+    An ML1 benchmark's 50 held-out test goals, with a train distribution instead of its 50 train goals.
+
+    A train task is a new goal variation drawn as ``metaworld.ML1`` draws its goals: an env of the class with
+    an unfrozen task vector is reset, which samples MetaWorld's random reset space under the task's own
+    rejection rule (Reach: object and goal at least 15 cm apart in the plane), and the resulting ``rand_vec``
+    replaces that of a train task. Each draw is seeded from the trial wrapper's generator. A continuous
+    distribution almost surely contains goals within a few cm of every held-out goal, as the MuJoCo tasks'
+    does; the held-out goals themselves are never drawn exactly.
+
+    :param benchmark: an ML1 benchmark
+    """
+
+    def __init__(self, benchmark: metaworld.Benchmark) -> None:
+        self._listed = _task_sampler(benchmark)
+        self._listed_data = frozenset(task.data for split in ("train", "test") for task in self._listed.tasks(split))
+        self._template = benchmark.train_tasks[0]
+        data = pickle.loads(self._template.data)
+        self._drawer: SawyerXYZEnv = data["env_cls"]()
+        # What metaworld._make_tasks does to draw a goal: unfreeze the task vector and reset.
+        self._drawer._freeze_rand_vec = False
+        self._drawer._set_task_called = True
+        self._drawer.seeded_rand_vec = True  # draw with the env's seeded generator, not numpy's global one
+        inner_kwargs = {k: v for k, v in data.items() if k not in ("env_cls", "rand_vec", "partially_observable")}
+        self._drawer._set_task_inner(**inner_kwargs)
+
+    def tasks(self, split: str) -> list[Any] | None:
+        check_choice("split", split, ("train", "test"))
+        return None if split == "train" else self._listed.tasks("test")
+
+    def sample_continuous(self, rng: np.random.Generator) -> Any:
+        self._drawer.seed(int(rng.integers(2**31)))
+        self._drawer.reset()
+        data = {**pickle.loads(self._template.data), "rand_vec": np.array(self._drawer._last_rand_vec)}
+        return metaworld.Task(env_name=self._template.env_name, data=pickle.dumps(data))
+
+    def describe(self, task: Any) -> dict[str, Any]:
+        if task.data in self._listed_data:
+            return self._listed.describe(task)
+        rand_vec = pickle.loads(task.data)["rand_vec"]  # a drawn goal: no index
+        return {"task_name": task.env_name, "split": "train", "task_index": None, "rand_vec": [float(v) for v in rand_vec]}
+
+    def close(self) -> None:
+        """Close the goal-drawing env."""
+        self._drawer.close()
+
+
 class _MetaWorldEnv(gym.Env):
     """
     Shared part of the ML1 and ML45 envs: a float32 view of the current MetaWorld env, seeded by ``reset(seed=...)``.
 
     :param benchmark: the MetaWorld benchmark
     :param render_mode: passed to the MetaWorld envs (``"human"``, ``"rgb_array"`` or ``"depth_array"``)
+    :param task_sampler: the env's tasks (default: the benchmark's train and test lists)
     """
 
     metadata: dict[str, Any] = {key: SawyerXYZEnv.metadata[key] for key in ("render_modes", "render_fps")}  # noqa: RUF012
     _env: SawyerXYZEnv  # the MetaWorld env of the current task's class
 
-    def __init__(self, benchmark: metaworld.Benchmark, render_mode: str | None = None) -> None:
+    def __init__(
+        self, benchmark: metaworld.Benchmark, render_mode: str | None = None, task_sampler: TaskSampler | None = None
+    ) -> None:
         super().__init__()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"Unknown render_mode {render_mode!r}; expected one of {self.metadata['render_modes']!r}")
         self.render_mode = render_mode
         self.benchmark = benchmark
-        self.task_sampler = _task_sampler(benchmark)
+        self.task_sampler = _task_sampler(benchmark) if task_sampler is None else task_sampler
         self._classes = {**benchmark.train_classes, **benchmark.test_classes}
         self._envs: dict[str, SawyerXYZEnv] = {}
         self.set_task(benchmark.train_tasks[0])  # a MetaWorld env cannot step or reset before set_task
@@ -116,6 +173,8 @@ class _MetaWorldEnv(gym.Env):
     def close(self) -> None:
         for env in self._envs.values():
             env.close()
+        if isinstance(self.task_sampler, FreshGoalTaskSampler):
+            self.task_sampler.close()
 
 
 class MetaWorldML1Env(_MetaWorldEnv):
@@ -129,14 +188,26 @@ class MetaWorldML1Env(_MetaWorldEnv):
     :param task_name: a v3 task name such as ``"reach-v3"`` (see :data:`ML1_TASK_NAMES`)
     :param benchmark_seed: seed of ``metaworld.ML1``, which fixes the train and test goals
     :param render_mode: ``"human"``, ``"rgb_array"``, ``"depth_array"`` or None
+    :param train_goals: ``"benchmark"`` (ML1's 50 train goals, MetaWorld's protocol) or ``"fresh"`` (a new goal
+        per trial from the task's goal distribution, see :class:`FreshGoalTaskSampler`; a deviation from
+        MetaWorld's protocol). The test split is ML1's 50 held-out goals either way.
     """
 
-    def __init__(self, task_name: str | None = None, benchmark_seed: int = 0, render_mode: str | None = None) -> None:
+    def __init__(
+        self,
+        task_name: str | None = None,
+        benchmark_seed: int = 0,
+        render_mode: str | None = None,
+        train_goals: str = "benchmark",
+    ) -> None:
         if task_name not in ML1_TASK_NAMES:
             hint = " Pass one, e.g. gym.make('TrMRL-ML1-v0', task_name='reach-v3')." if task_name is None else ""
             raise ValueError(f"Unknown ML1 task_name {task_name!r}; expected one of {ML1_TASK_NAMES!r}.{hint}")
-        self.task_name = task_name
-        super().__init__(get_benchmark(task_name, int(benchmark_seed)), render_mode)
+        check_choice("train_goals", train_goals, TRAIN_GOALS)
+        self.task_name, self.train_goals = task_name, train_goals
+        benchmark = get_benchmark(task_name, int(benchmark_seed))
+        sampler = FreshGoalTaskSampler(benchmark) if train_goals == "fresh" else None
+        super().__init__(benchmark, render_mode, sampler)
 
 
 class MetaWorldML45Env(_MetaWorldEnv):
