@@ -54,8 +54,8 @@ def closest_approach(folder: str, split: str, n_tasks: int, seed: int = 0) -> di
             closest[k] = min(closest[k], float(infos[k]["obj_to_target"]))
             success[k] |= bool(infos[k].get("success", 0.0) >= 1.0)
             if not dones[k]:  # once done, DummyVecEnv has reset the env: keep the state of the step before
-                metaworld_env = tasks_env.envs[k].unwrapped._env  # type: ignore[attr-defined]
-                final_hand[k], goals[k] = metaworld_env.tcp_center, metaworld_env._target_pos
+                metaworld_env = tasks_env.envs[k].unwrapped  # a MetaWorldML1Env
+                final_hand[k], goals[k] = metaworld_env.hand_position, metaworld_env.goal_position  # type: ignore[attr-defined]
                 final[k] = float(infos[k]["obj_to_target"])
         active &= ~dones
     vec_env.close()

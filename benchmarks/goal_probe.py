@@ -60,7 +60,7 @@ def collect(
     vec_env = _frozen_normalization(stats, tasks_env) if stats is not None else tasks_env
     vec_env.seed(seed)
     obs = vec_env.reset()
-    goals = np.array([env.unwrapped._env._target_pos for env in tasks_env.envs])  # type: ignore[attr-defined]
+    goals = np.array([env.unwrapped.goal_position for env in tasks_env.envs])  # type: ignore[attr-defined]
     if held_out is not None and np.linalg.norm(goals[:, None] - held_out[None], axis=-1).min() < 1e-6:
         # metaworld.ML1(seed=b) draws its test goals with seed b + 1, so seed 1's train goals are seed 0's test goals
         raise ValueError(f"benchmark seed {benchmark_seed}'s train goals include held-out goals; leave it out")

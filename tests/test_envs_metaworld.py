@@ -70,6 +70,9 @@ def test_inner_env_spaces_and_checker():
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert obs.dtype == np.float32 and isinstance(reward, float) and "success" in info
     assert not terminated and not truncated
+    # Reach's info["obj_to_target"] is the hand-goal distance: the two analysis properties give it back.
+    distance = np.linalg.norm(env.hand_position - env.goal_position)
+    assert distance == pytest.approx(info["obj_to_target"]) and np.all(obs[-3:] == 0.0)
 
 
 def test_ml1_task_name_validation():
@@ -142,7 +145,7 @@ def test_ml1_fresh_train_goals():
         rand_vec = np.array(task["rand_vec"])
         assert np.all(rand_vec >= box.low) and np.all(rand_vec <= box.high)
         assert np.linalg.norm(rand_vec[:2] - rand_vec[3:5]) >= 0.15  # reach's own rejection rule
-        np.testing.assert_allclose(inner._env._target_pos, rand_vec[3:])  # the drawn goal is the one set
+        np.testing.assert_allclose(inner.goal_position, rand_vec[3:])  # the drawn goal is the one set
         env.step(env.action_space.sample())
         goals.append(tuple(task["rand_vec"]))
     assert len(set(goals)) == 6 and not set(goals) & benchmark_train

@@ -156,6 +156,16 @@ class _MetaWorldEnv(gym.Env):
         self._env = self._envs[task.env_name]
         self._env.set_task(task)
 
+    @property
+    def goal_position(self) -> np.ndarray:
+        """The current task's goal position (x, y, z), hidden from the observation: for analysis, not for policies."""
+        return np.array(self._env._target_pos, dtype=np.float64)
+
+    @property
+    def hand_position(self) -> np.ndarray:
+        """The gripper's tool-centre point (x, y, z), where MetaWorld measures the hand-goal distance."""
+        return np.array(self._env.tcp_center, dtype=np.float64)
+
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         if seed is not None:  # MetaWorld's reset ignores its seed argument
