@@ -27,6 +27,8 @@ $PY benchmarks/learning.py TrMRL-AntDir-v0 --budget 2000000 --runs trmrl:0 mlp:0
 $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 2000000 --runs trmrl:0 mlp:0 oracle:0 --output benchmarks/results/ml1_reach.json
 # RL² seed 1 (trained over two sessions, resumed from its 700k checkpoint):
 $PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1,2 mlp:0,1,2 oracle:0,1,2 rl2:0,1
+# TrMRL seed 3 (over two sessions, resumed from its 100k checkpoint):
+$PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1,2,3 mlp:0,1,2 oracle:0,1,2 rl2:0,1
 # ML1-Reach tuning attempts (stopped by hand at 785k, 1.04 M and 1.08 M steps) and the goal probe:
 # .venv/bin/sb3-trmrl train TrMRL-ML1-Reach-v0 --timesteps 2000000 --params gamma:0.99 n_envs:10 n_steps:500 --eval-freq 100000 --eval-tasks 5 --log-folder benchmarks/runs_tune/g99_e10
 # .venv/bin/sb3-trmrl train TrMRL-ML1-Reach-v0 --timesteps 2000000 --log-folder benchmarks/runs_tune/shared_vf --eval-freq 100000 --eval-tasks 5 --eval-episodes 2 --params "policy_kwargs:dict(preset='paper_metaworld', init_std=1.0, output_weights_scale=0.01, value_function='shared')"
