@@ -8,6 +8,11 @@ to ``benchmarks/results/``; runs (checkpoints, logs) to ``benchmarks/runs/`` (no
 Usage:
   python benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --runs trmrl:0,1,2 mlp:0,1,2 oracle:0,1,2 rl2:0 \\
       --ood "velocity_range:(3,4)" --output benchmarks/results/halfcheetahvel.json
+
+A variant of the envs (``--env-kwargs``, for training and meta-test alike) belongs in its own ``--runs-folder``:
+  python benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 2000000 --runs trmrl:0 mlp:0 \\
+      --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 --runs-folder benchmarks/runs_fresh \\
+      --output benchmarks/results/ml1_reach_fresh.json
 """
 
 from __future__ import annotations
@@ -33,8 +38,9 @@ import sb3_trmrl
 from sb3_trmrl.evaluation import MetaEvalResult, evaluate_meta
 from sb3_trmrl.metaworld_evaluation import evaluate_metaworld
 from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
-from sb3_trmrl.training import Run, train
+from sb3_trmrl.training import CONFIG_DIR, METHODS, Run, load_hyperparams, train
 
+#: the default run folder (``--runs-folder``)
 RUNS = Path("benchmarks/runs")
 
 
@@ -188,6 +194,14 @@ def _mean_adaptation(by_method: dict[str, list[dict[str, Any]]]) -> dict[str, di
     return merged
 
 
+def _with_env_kwargs(method: str, env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any] | None:
+    """The ``train`` overrides that add ``env_kwargs`` to the method's config entry's own (RL²'s ``memory``)."""
+    if not env_kwargs:
+        return None
+    entry = load_hyperparams(CONFIG_DIR / METHODS[method][1], env_id)
+    return {"env_kwargs": {**(entry.get("env_kwargs") or {}), **env_kwargs}}
+
+
 def _wall_time(folder: Path) -> float:
     """Training wall time of a run: the last ``time/time_elapsed`` of each of its progress*.csv segments."""
     total = 0.0
@@ -205,6 +219,10 @@ def main() -> None:
     parser.add_argument("--budget", type=int, required=True, help="env steps per run")
     parser.add_argument("--runs", nargs="+", required=True, help="method:seed,seed,... (methods: trmrl, mlp, oracle, rl2)")
     parser.add_argument("--ood", default=None, help="OOD env kwargs, key:value (e.g. velocity_range:(3,4))")
+    parser.add_argument(
+        "--env-kwargs", nargs="*", default=[], help="env kwargs of every run (training and meta-test), key:value literals"
+    )
+    parser.add_argument("--runs-folder", type=Path, default=RUNS, help="where the runs live (one per env variant)")
     parser.add_argument("--output", required=True)
     parser.add_argument("--eval-only", action="store_true", help="evaluate the finished runs, train nothing")
     args = parser.parse_args()
@@ -213,9 +231,11 @@ def main() -> None:
     if args.ood:
         key, _, value = args.ood.partition(":")
         ood = {key: ast.literal_eval(value)}
+    env_kwargs = {key: ast.literal_eval(value) for key, _, value in (pair.partition(":") for pair in args.env_kwargs)}
+    root: Path = args.runs_folder
     runs = [(method, int(seed)) for spec in args.runs for method, seeds in [spec.split(":")] for seed in seeds.split(",")]
     for method, seed in runs:
-        folder = RUNS / method / f"{args.env_id}_{seed}"
+        folder = root / method / f"{args.env_id}_{seed}"
         if args.eval_only or _finished(folder, args.budget):
             continue
         resume = any((folder / "checkpoints").glob("rl_model_*_steps.zip"))
@@ -225,22 +245,26 @@ def main() -> None:
             method=method,
             seed=seed,
             n_timesteps=args.budget,
-            log_folder=RUNS,
+            log_folder=root,
             save_freq=100_000,
             resume=resume,
             progress_bar=False,
             verbose=0,
             meta_eval_freq=max(args.budget // 20, 1),
             device="cpu",
+            overrides=_with_env_kwargs(method, args.env_id, env_kwargs),
         )
 
     methods: dict[str, Any] = {}
     by_method: dict[str, list[dict[str, Any]]] = {}  # each finished run's MetaEvalResult.to_dict(), by method
     for method, seed in runs:
-        folder = RUNS / method / f"{args.env_id}_{seed}"
+        folder = root / method / f"{args.env_id}_{seed}"
         if not _finished(folder, args.budget):
             print(f"-- {method} seed {seed} not finished: left out of the results", flush=True)
             continue
+        trained_with = Run.from_folder(folder).hyperparams.get("env_kwargs") or {}
+        if any(trained_with.get(key) != value for key, value in env_kwargs.items()):  # one results file, one env variant
+            raise SystemExit(f"{folder} was trained with env kwargs {trained_with}, not --env-kwargs {env_kwargs}")
         result = _evaluate(folder, args.env_id, None, features=method == "trmrl" and seed == runs[0][1])
         entry = methods.setdefault(method, {"seeds": [], "meta_test_returns": [], "meta_test_success": [], "ood_returns": []})
         if not entry["seeds"]:  # the online-adaptation curve (reward per timestep) of the method's first seed
@@ -262,13 +286,14 @@ def main() -> None:
             )
     output = Path(args.output)
     wall_time = {
-        f"{m}:{s}": _wall_time(RUNS / m / f"{args.env_id}_{s}")
+        f"{m}:{s}": _wall_time(root / m / f"{args.env_id}_{s}")
         for m, s in runs
-        if _finished(RUNS / m / f"{args.env_id}_{s}", args.budget)
+        if _finished(root / m / f"{args.env_id}_{s}", args.budget)
     }
     report = {
         "env_id": args.env_id,
         "budget_steps": args.budget,
+        "env_kwargs": env_kwargs,
         "protocol": "20 held-out tasks x 6 sequential episodes, deterministic actions, frozen parameters, seed 0",
         "commands": "python "
         + " ".join(a for a in sys.argv if a != "--eval-only")
@@ -296,7 +321,7 @@ def main() -> None:
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(json.dumps(report, indent=2))
     print(json.dumps(report["summary"], indent=2))
-    folders = [RUNS / m / f"{args.env_id}_{s}" for m, s in runs if _finished(RUNS / m / f"{args.env_id}_{s}", args.budget)]
+    folders = [root / m / f"{args.env_id}_{s}" for m, s in runs if _finished(root / m / f"{args.env_id}_{s}", args.budget)]
     labels = [f.parent.name for f in folders]
     if folders:
         plot_learning_curve(folders, output.with_suffix(".learning.png"), labels)
