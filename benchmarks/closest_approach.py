@@ -79,7 +79,8 @@ def main() -> None:
         "command": "python benchmarks/closest_approach.py "
         + " ".join([args.run, "--n-tasks", str(args.n_tasks), "--output", args.output]),
     }
-    for split in ("train", "test"):
+    fresh = Run.from_folder(args.run).eval_env_kwargs().get("train_goals") == "fresh"
+    for split in ("test",) if fresh else ("train", "test"):  # fresh train goals: no fixed list to spread tasks over
         result = closest_approach(args.run, split, args.n_tasks)
         closest = np.array(result["closest_m"])
         goals = np.array(result["goal"])
