@@ -28,7 +28,7 @@ except ImportError as error:  # pragma: no cover - depends on the installed extr
         "The TrMRL MetaWorld envs need MetaWorld: pip install 'sb3_trmrl[metaworld]' (metaworld==3.1.1 with mujoco==3.3.0)"
     ) from error
 
-from sb3_trmrl.envs.tasks import ListTaskSampler, TaskSampler, check_choice
+from sb3_trmrl.envs.tasks import SPLITS, ListTaskSampler, TaskSampler, check_choice
 
 __all__ = ["ML1_TASK_NAMES", "TRAIN_GOALS", "FreshGoalTaskSampler", "MetaWorldML1Env", "MetaWorldML45Env", "get_benchmark"]
 
@@ -75,14 +75,14 @@ class FreshGoalTaskSampler(TaskSampler):
     rejection rule (Reach: object and goal at least 15 cm apart in the plane), and the resulting ``rand_vec``
     replaces that of a train task. Each draw is seeded from the trial wrapper's generator. A continuous
     distribution almost surely contains goals within a few cm of every held-out goal, as the MuJoCo tasks'
-    does; the held-out goals themselves are never drawn exactly.
+    does; a held-out goal itself is drawn with probability 0.
 
     :param benchmark: an ML1 benchmark
     """
 
     def __init__(self, benchmark: metaworld.Benchmark) -> None:
         self._listed = _task_sampler(benchmark)
-        self._listed_data = frozenset(task.data for split in ("train", "test") for task in self._listed.tasks(split))
+        self._listed_data = frozenset(task.data for split in SPLITS for task in self._listed.tasks(split))
         self._template = benchmark.train_tasks[0]
         data = pickle.loads(self._template.data)
         self._drawer: SawyerXYZEnv = data["env_cls"]()
@@ -94,7 +94,7 @@ class FreshGoalTaskSampler(TaskSampler):
         self._drawer._set_task_inner(**inner_kwargs)
 
     def tasks(self, split: str) -> list[Any] | None:
-        check_choice("split", split, ("train", "test"))
+        check_choice("split", split, SPLITS)
         return None if split == "train" else self._listed.tasks("test")
 
     def sample_continuous(self, rng: np.random.Generator) -> Any:
