@@ -35,5 +35,16 @@ $PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1,2,3 mlp:0,1,2 oracle
 # .venv/bin/sb3-trmrl train TrMRL-ML1-Reach-v0 --timesteps 2000000 --log-folder benchmarks/runs_tune/batch100 --eval-freq 100000 --eval-tasks 5 --eval-episodes 2 --params batch_size:100
 $PY benchmarks/goal_probe.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 --train-episodes 18 --output benchmarks/results/ml1_reach.goal_probe.json
 $PY benchmarks/goal_probe.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 --train-episodes 2 --train-benchmark-seeds 2 3 4 5 6 7 8 9 --output benchmarks/results/ml1_reach.goal_probe_450goals.json
+# ML1-Reach meta-trained on fresh goals, one episode per trial (a deviation from MetaWorld's protocol).
+# TrMRL seed 0 was trained with the first command and then moved to benchmarks/runs_fresh/trmrl/:
+# .venv/bin/sb3-trmrl train TrMRL-ML1-Reach-v0 --timesteps 2000000 --log-folder benchmarks/runs_tune/fresh_k1 --save-freq 100000 --eval-freq 100000 --eval-tasks 5 --eval-episodes 2 --params "env_kwargs:{'train_goals': 'fresh', 'episodes_per_trial': 1}"
+FRESH=(TrMRL-ML1-Reach-v0 --budget 2000000 --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 --runs-folder benchmarks/runs_fresh --output benchmarks/results/ml1_reach_fresh.json)
+$PY benchmarks/learning.py "${FRESH[@]}" --runs trmrl:0 mlp:0
+$PY benchmarks/closest_approach.py benchmarks/runs_fresh/trmrl/TrMRL-ML1-Reach-v0_0 --n-tasks 20 --output benchmarks/results/ml1_reach_fresh.closest.json
+$PY benchmarks/closest_approach.py benchmarks/runs_fresh/mlp/TrMRL-ML1-Reach-v0_0 --n-tasks 20 --output benchmarks/results/ml1_reach_fresh.closest_mlp.json
+$PY benchmarks/learning.py "${FRESH[@]}" --runs trmrl:0,1 mlp:0
+# Queued, not run yet: fresh goals at 5 M steps, in a copy of the 2 M runs so that the 2 M results stay reproducible
+# (cp -r benchmarks/runs_fresh benchmarks/runs_fresh_5m first):
+# $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 --runs-folder benchmarks/runs_fresh_5m --runs trmrl:0 mlp:0 --output benchmarks/results/ml1_reach_fresh_5m.json
 # Queued, not run yet: ML1-Reach at its entry's 5 M steps (meant to resume the 2 M runs from their last checkpoint; not tried)
 # $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 mlp:0 --output benchmarks/results/ml1_reach.json
