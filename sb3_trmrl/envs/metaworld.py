@@ -53,15 +53,19 @@ def get_benchmark(name: str, seed: int = 0) -> metaworld.Benchmark:
     return metaworld.ML1(name, seed=seed)
 
 
+def _description(task: Any, split: str, task_index: int | None) -> dict[str, Any]:
+    """The JSON description of a MetaWorld task (``info["task"]``)."""
+    rand_vec = pickle.loads(task.data)["rand_vec"]
+    return {"task_name": task.env_name, "split": split, "task_index": task_index, "rand_vec": [float(v) for v in rand_vec]}
+
+
 def _task_sampler(benchmark: metaworld.Benchmark) -> ListTaskSampler:
     """The train / test task lists of ``benchmark``; a task is described by its class, split, index and ``rand_vec``."""
     splits = {"train": benchmark.train_tasks, "test": benchmark.test_tasks}
     index = {task.data: (split, k) for split, tasks in splits.items() for k, task in enumerate(tasks)}
 
     def describe(task: Any) -> dict[str, Any]:
-        split, task_index = index[task.data]
-        rand_vec = pickle.loads(task.data)["rand_vec"]
-        return {"task_name": task.env_name, "split": split, "task_index": task_index, "rand_vec": [float(v) for v in rand_vec]}
+        return _description(task, *index[task.data])
 
     return ListTaskSampler(splits["train"], splits["test"], describe)
 
@@ -106,8 +110,7 @@ class FreshGoalTaskSampler(TaskSampler):
     def describe(self, task: Any) -> dict[str, Any]:
         if task.data in self._listed_data:
             return self._listed.describe(task)
-        rand_vec = pickle.loads(task.data)["rand_vec"]  # a drawn goal: no index
-        return {"task_name": task.env_name, "split": "train", "task_index": None, "rand_vec": [float(v) for v in rand_vec]}
+        return _description(task, "train", None)  # a drawn goal: no index
 
     def close(self) -> None:
         """Close the goal-drawing env."""
