@@ -194,6 +194,11 @@ def _mean_adaptation(by_method: dict[str, list[dict[str, Any]]]) -> dict[str, di
     return merged
 
 
+def _literal_kwargs(pairs: list[str]) -> dict[str, Any]:
+    """``key:value`` command-line pairs whose values are Python literals (``velocity_range:(3,4)``)."""
+    return {key: ast.literal_eval(value) for key, _, value in (pair.partition(":") for pair in pairs)}
+
+
 def _with_env_kwargs(method: str, env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any] | None:
     """The ``train`` overrides that add ``env_kwargs`` to the method's config entry's own (RL²'s ``memory``)."""
     if not env_kwargs:
@@ -227,11 +232,8 @@ def main() -> None:
     parser.add_argument("--eval-only", action="store_true", help="evaluate the finished runs, train nothing")
     args = parser.parse_args()
     _package_hash()  # now, before any training: the cache keys must name the code this process has imported
-    ood = None
-    if args.ood:
-        key, _, value = args.ood.partition(":")
-        ood = {key: ast.literal_eval(value)}
-    env_kwargs = {key: ast.literal_eval(value) for key, _, value in (pair.partition(":") for pair in args.env_kwargs)}
+    ood = _literal_kwargs([args.ood]) if args.ood else None
+    env_kwargs = _literal_kwargs(args.env_kwargs)
     root: Path = args.runs_folder
     runs = [(method, int(seed)) for spec in args.runs for method, seeds in [spec.split(":")] for seed in seeds.split(",")]
     for method, seed in runs:
