@@ -88,7 +88,7 @@ class FreshGoalTaskSampler(TaskSampler):
         self._listed = _task_sampler(benchmark)
         self._listed_data = frozenset(task.data for split in SPLITS for task in self._listed.tasks(split))
         self._template = benchmark.train_tasks[0]
-        data = pickle.loads(self._template.data)
+        self._template_data = data = pickle.loads(self._template.data)
         self._drawer: SawyerXYZEnv = data["env_cls"]()
         # What metaworld._make_tasks does to draw a goal: unfreeze the task vector and reset.
         self._drawer._freeze_rand_vec = False
@@ -104,7 +104,7 @@ class FreshGoalTaskSampler(TaskSampler):
     def sample_continuous(self, rng: np.random.Generator) -> Any:
         self._drawer.seed(int(rng.integers(2**31)))
         self._drawer.reset()
-        data = {**pickle.loads(self._template.data), "rand_vec": np.array(self._drawer._last_rand_vec)}
+        data = {**self._template_data, "rand_vec": np.array(self._drawer._last_rand_vec)}
         return metaworld.Task(env_name=self._template.env_name, data=pickle.dumps(data))
 
     def describe(self, task: Any) -> dict[str, Any]:
