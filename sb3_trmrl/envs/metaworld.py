@@ -186,8 +186,7 @@ class _MetaWorldEnv(gym.Env):
     def close(self) -> None:
         for env in self._envs.values():
             env.close()
-        if isinstance(self.task_sampler, FreshGoalTaskSampler):
-            self.task_sampler.close()
+        self.task_sampler.close()
 
 
 class MetaWorldML1Env(_MetaWorldEnv):

@@ -78,6 +78,9 @@ class TaskSampler(ABC):
         :param task: a task of this sampler
         """
 
+    def close(self) -> None:  # noqa: B027  (an optional hook with a no-op default, not abstract)
+        """Release what the sampler holds (nothing by default; an env that owns a sampler calls this in ``close``)."""
+
     def sample(self, split: str, rng: np.random.Generator) -> Any:
         """
         Draw one task of ``split`` with ``rng``: uniformly from the finite list, else from the distribution.
