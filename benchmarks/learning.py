@@ -1,7 +1,8 @@
 """Learning benchmark: TrMRL vs memoryless MLP vs oracle vs RL² on one env, same budget and protocol.
 
-Resumable: a finished run (``model.zip`` at the budget) is skipped, an interrupted one continues from its
-latest checkpoint, so the job can be stopped and restarted across sessions; each finished run's meta-test is cached in
+Resumable: a finished run (``model.zip`` with the budget's steps) is skipped, an interrupted one continues from its
+latest checkpoint, so the job can be stopped and restarted across sessions (a run for another budget is refused: give each
+budget its own ``--runs-folder``); each finished run's meta-test is cached in
 its folder (``benchmark_eval/``, keyed on the model file and the package's source). Results (JSON + PNG plots) go
 to ``benchmarks/results/``; runs (checkpoints, logs) to ``benchmarks/runs/`` (not committed).
 
@@ -26,6 +27,7 @@ import json
 import platform
 import sys
 import warnings
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -45,11 +47,31 @@ RUNS = Path("benchmarks/runs")
 
 
 def _finished(folder: Path, budget: int) -> bool:
-    config = folder / "config.yml"
-    if not (folder / "model.zip").exists() or not config.exists():
+    """
+    Whether the run in ``folder`` is trained to ``budget`` steps, read from the final model's own step count
+    (``config.yml`` is rewritten when a run starts or resumes, ``model.zip`` only when it ends).
+
+    :param folder: the run's folder
+    :param budget: the env steps the run must have
+    :return: ``True`` if ``model.zip`` has at least ``budget`` steps and the run was trained for this budget
+    :raises SystemExit: if the final model was trained for another budget (a larger one, or one being extended),
+        whose numbers would be reported under the wrong budget
+    """
+    model, config = folder / "model.zip", folder / "config.yml"
+    if not model.exists() or not config.exists():
+        return False
+    with zipfile.ZipFile(model) as archive:
+        steps = int(json.loads(archive.read("data"))["num_timesteps"])
+    if steps < budget:
         return False
     with open(config) as file:
-        return int(yaml.safe_load(file)["n_timesteps"]) >= budget
+        trained_for = int(yaml.safe_load(file)["n_timesteps"])
+    if trained_for != budget:
+        raise SystemExit(
+            f"{folder} holds a model of {steps} steps from a run for {trained_for} steps, not --budget {budget}: "
+            "give each budget its own --runs-folder"
+        )
+    return True
 
 
 #: sb3_trmrl modules that cannot change a meta-test result, left out of the cache key (any other module,

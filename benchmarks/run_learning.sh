@@ -47,5 +47,6 @@ $PY benchmarks/closest_approach.py benchmarks/runs_fresh/trmrl/TrMRL-ML1-Reach-v
 # Fresh goals at 5 M steps (TrMRL seed 0 started in session 6, cut at its end; re-running resumes it), in a copy of the 2 M runs so that the 2 M results stay reproducible
 # (cp -r benchmarks/runs_fresh benchmarks/runs_fresh_5m first):
 # $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 --runs-folder benchmarks/runs_fresh_5m --runs trmrl:0 mlp:0 --output benchmarks/results/ml1_reach_fresh_5m.json
-# Queued, not run yet: ML1-Reach at its entry's 5 M steps (meant to resume the 2 M runs from their last checkpoint; not tried)
-# $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 mlp:0 --output benchmarks/results/ml1_reach.json
+# Queued, not run yet: ML1-Reach at its entry's 5 M steps, resuming copies of the 2 M runs (mkdir -p benchmarks/runs_5m &&
+# cp -r benchmarks/runs/{trmrl,mlp} benchmarks/runs_5m/ first; learning.py refuses to report a folder's model under another budget):
+# $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 mlp:0 --runs-folder benchmarks/runs_5m --output benchmarks/results/ml1_reach_5m.json

@@ -1,0 +1,51 @@
+"""benchmarks/learning.py's bookkeeping: which run folders count as trained to a budget."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import zipfile
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def learning() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("benchmark_learning", ROOT / "benchmarks" / "learning.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _run_folder(folder: Path, model_steps: int | None, config_budget: int) -> Path:
+    """A run folder as ``train`` leaves it: ``config.yml`` (the budget), ``model.zip`` (SB3's ``data`` entry)."""
+    folder.mkdir(parents=True)
+    (folder / "config.yml").write_text(yaml.safe_dump({"n_timesteps": config_budget}))
+    if model_steps is not None:
+        with zipfile.ZipFile(folder / "model.zip", "w") as archive:
+            archive.writestr("data", json.dumps({"num_timesteps": model_steps}))
+    return folder
+
+
+def test_finished_reads_the_model_steps(learning: ModuleType, tmp_path: Path) -> None:
+    assert learning._finished(_run_folder(tmp_path / "done", 2_000_896, 2_000_000), 2_000_000)
+    assert not learning._finished(_run_folder(tmp_path / "interrupted", None, 2_000_000), 2_000_000)
+    assert not learning._finished(tmp_path / "absent", 2_000_000)
+    # a 2 M run being extended to 5 M: config.yml already says 5 M, model.zip is still the 2 M model
+    extending = _run_folder(tmp_path / "extending", 2_000_000, 5_000_000)
+    assert not learning._finished(extending, 5_000_000)  # resumed, not reported as a 5 M result
+    with pytest.raises(SystemExit, match=r"extending.*2000000 steps from a run for 5000000.*--budget 2000000"):
+        learning._finished(extending, 2_000_000)
+
+
+def test_finished_refuses_a_larger_budget_run(learning: ModuleType, tmp_path: Path) -> None:
+    larger = _run_folder(tmp_path / "larger", 5_000_000, 5_000_000)
+    assert learning._finished(larger, 5_000_000)
+    with pytest.raises(SystemExit, match=r"run for 5000000 steps, not --budget 2000000"):
+        learning._finished(larger, 2_000_000)
