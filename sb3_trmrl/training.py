@@ -255,6 +255,22 @@ def _latest_checkpoint(folder: Path) -> tuple[Path, Path | None, int] | None:
     return model_path, stats if stats.exists() else None, steps
 
 
+def _free_segment_path(folder: Path, done_steps: int) -> Path:
+    """
+    Where a resume from the ``done_steps`` checkpoint moves the current ``progress.csv``:
+    ``progress_before_{done_steps}.csv``, or ``progress_before_{done_steps}_{k}.csv`` (k = 2, 3, ...) when an
+    earlier resume from the same checkpoint (a run cut before its next checkpoint) already left that file.
+
+    :param folder: the run's folder
+    :param done_steps: the env steps of the checkpoint the run resumes from
+    :return: a path that no segment holds yet
+    """
+    path, k = folder / f"progress_before_{done_steps}.csv", 2
+    while path.exists():
+        path, k = folder / f"progress_before_{done_steps}_{k}.csv", k + 1
+    return path
+
+
 def train(
     env_id: str,
     method: str = "trmrl",
@@ -333,7 +349,7 @@ def train(
             vec_env = VecNormalize.load(str(stats_path), vec_env.venv)
         model = ALGOS[algo].load(model_path, env=vec_env, device=device, verbose=verbose)
     if done_steps and (run.folder / "progress.csv").exists():  # SB3's CSV writer truncates: keep the earlier segment
-        os.replace(run.folder / "progress.csv", run.folder / f"progress_before_{done_steps}.csv")
+        os.replace(run.folder / "progress.csv", _free_segment_path(run.folder, done_steps))
     with open(run.folder / "config.yml", "w") as file:  # written once the run is known to start
         saved = {
             "env_id": env_id,

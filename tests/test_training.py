@@ -64,6 +64,20 @@ def test_train_checkpoint_and_resume(tmp_path):
     assert before.num_timesteps == 160
 
 
+def test_resuming_twice_from_one_checkpoint_keeps_every_log_segment(tmp_path):
+    train(ENV_ID, n_timesteps=160, log_folder=tmp_path, save_freq=80, progress_bar=False, verbose=0, overrides=TINY)
+    _, run = train(ENV_ID, n_timesteps=320, log_folder=tmp_path, save_freq=80, resume=True, progress_bar=False, verbose=0)
+    first_segment = (run.folder / "progress_before_160.csv").read_text()
+    assert "160" in first_segment
+    # a run cut before its next checkpoint: the 160-step checkpoint is the latest again, progress.csv holds 160-320
+    for later in run.folder.glob("checkpoints/rl_model_*[23][24]0_steps.zip"):
+        later.unlink()
+    cut_segment = (run.folder / "progress.csv").read_text()
+    train(ENV_ID, n_timesteps=320, log_folder=tmp_path, save_freq=80, resume=True, progress_bar=False, verbose=0)
+    assert (run.folder / "progress_before_160.csv").read_text() == first_segment
+    assert (run.folder / "progress_before_160_2.csv").read_text() == cut_segment
+
+
 def test_a_new_run_never_overwrites_a_trained_one(tmp_path):
     first = train(ENV_ID, n_timesteps=80, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=TINY)[1]
     second = train(ENV_ID, n_timesteps=80, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=TINY)[1]
