@@ -44,9 +44,10 @@ $PY benchmarks/closest_approach.py benchmarks/runs_fresh/trmrl/TrMRL-ML1-Reach-v
 $PY benchmarks/closest_approach.py benchmarks/runs_fresh/mlp/TrMRL-ML1-Reach-v0_0 --n-tasks 20 --output benchmarks/results/ml1_reach_fresh.closest_mlp.json
 $PY benchmarks/learning.py "${FRESH[@]}" --runs trmrl:0,1 mlp:0
 $PY benchmarks/closest_approach.py benchmarks/runs_fresh/trmrl/TrMRL-ML1-Reach-v0_1 --n-tasks 20 --output benchmarks/results/ml1_reach_fresh.closest_seed1.json
-# Fresh goals at 5 M steps (TrMRL seed 0 started in session 6, cut at its end; re-running resumes it), in a copy of the 2 M runs so that the 2 M results stay reproducible
-# (cp -r benchmarks/runs_fresh benchmarks/runs_fresh_5m first):
-# $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 --runs-folder benchmarks/runs_fresh_5m --runs trmrl:0 mlp:0 --output benchmarks/results/ml1_reach_fresh_5m.json
+# Fresh goals at 5 M steps, resuming a copy of the 2 M runs so that the 2 M results stay reproducible
+# (cp -r benchmarks/runs_fresh benchmarks/runs_fresh_5m first). TrMRL seed 0 (sessions 6-7); seed 1 and the MLP not run:
+$PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 --runs-folder benchmarks/runs_fresh_5m --runs trmrl:0 --output benchmarks/results/ml1_reach_fresh_5m.json
+$PY benchmarks/closest_approach.py benchmarks/runs_fresh_5m/trmrl/TrMRL-ML1-Reach-v0_0 --n-tasks 20 --output benchmarks/results/ml1_reach_fresh_5m.closest.json
 # Queued, not run yet: ML1-Reach at its entry's 5 M steps, resuming copies of the 2 M runs (mkdir -p benchmarks/runs_5m &&
 # cp -r benchmarks/runs/{trmrl,mlp} benchmarks/runs_5m/ first; learning.py refuses to report a folder's model under another budget):
 # $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 mlp:0 --runs-folder benchmarks/runs_5m --output benchmarks/results/ml1_reach_5m.json

@@ -41,7 +41,8 @@ TrMRL-AntDir-v0:
   policy_kwargs: "dict(preset='cpu', init_std=0.5, value_function='shared', output_weights_scale=0.01)"
 
 # MetaWorld: checked on Reach at 2 M steps, where it does NOT learn yet (15 % held-out success; the oracle
-# reaches 95 % with these PPO settings): README, Results. The 5 M budget below is untested.
+# reaches 95 % with these PPO settings): README, Results. The 5 M budget below is untested on ML1's goals;
+# with train_goals='fresh' (a deviation) it gave no gain over 2 M (65 % held-out success, one seed).
 TrMRL-ML1-Reach-v0: &metaworld
   policy: TrMRLPolicy
   n_envs: 4
