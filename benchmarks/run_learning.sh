@@ -53,6 +53,7 @@ $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 2000000 --env-kwargs "tra
 # Its 1 M checkpoint against the 5-transition run's, same protocol and held-out goals (session 7):
 $PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_0/checkpoints/rl_model_1000000_steps.zip TrMRL-ML1-Reach-v0 --n-tasks 20 --n-episodes 6 --output benchmarks/results/ml1_reach_fresh_n20.checkpoint_1m.json
 $PY -m sb3_trmrl evaluate benchmarks/runs_fresh/trmrl/TrMRL-ML1-Reach-v0_0/checkpoints/rl_model_1000000_steps.zip TrMRL-ML1-Reach-v0 --n-tasks 20 --n-episodes 6 --output benchmarks/results/ml1_reach_fresh_n5.checkpoint_1m.json
+$PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_0/checkpoints/rl_model_1400000_steps.zip TrMRL-ML1-Reach-v0 --n-tasks 20 --n-episodes 6 --output benchmarks/results/ml1_reach_fresh_n20.checkpoint_1400k.json
 # Queued, not run yet: ML1-Reach at its entry's 5 M steps, resuming copies of the 2 M runs (mkdir -p benchmarks/runs_5m &&
 # cp -r benchmarks/runs/{trmrl,mlp} benchmarks/runs_5m/ first; learning.py refuses to report a folder's model under another budget):
 # $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 mlp:0 --runs-folder benchmarks/runs_5m --output benchmarks/results/ml1_reach_5m.json
