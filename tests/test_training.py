@@ -70,8 +70,8 @@ def test_resuming_twice_from_one_checkpoint_keeps_every_log_segment(tmp_path):
     first_segment = (run.folder / "progress_before_160.csv").read_text()
     assert "160" in first_segment
     # a run cut before its next checkpoint: the 160-step checkpoint is the latest again, progress.csv holds 160-320
-    for later in run.folder.glob("checkpoints/rl_model_*[23][24]0_steps.zip"):
-        later.unlink()
+    for steps in (240, 320):
+        (run.folder / "checkpoints" / f"rl_model_{steps}_steps.zip").unlink()
     cut_segment = (run.folder / "progress.csv").read_text()
     train(ENV_ID, n_timesteps=320, log_folder=tmp_path, save_freq=80, resume=True, progress_bar=False, verbose=0)
     assert (run.folder / "progress_before_160.csv").read_text() == first_segment
