@@ -14,6 +14,11 @@ A variant of the envs (``--env-kwargs``, for training and meta-test alike) belon
   python benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 2000000 --runs trmrl:0 mlp:0 \\
       --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 --runs-folder benchmarks/runs_fresh \\
       --output benchmarks/results/ml1_reach_fresh.json
+
+So does a variant of the hyper-parameters (``--params``, replacing the config entry's in every listed run):
+  python benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --runs trmrl:3 \\
+      --params "policy_kwargs:dict(preset='cpu', init_std=0.5, value_function='shared')" \\
+      --runs-folder benchmarks/runs_shared_vf --output benchmarks/results/halfcheetahvel_shared_vf.json
 """
 
 from __future__ import annotations
@@ -216,17 +221,55 @@ def _mean_adaptation(by_method: dict[str, list[dict[str, Any]]]) -> dict[str, di
     return merged
 
 
-def _literal_kwargs(pairs: list[str]) -> dict[str, Any]:
-    """``key:value`` command-line pairs whose values are Python literals (``velocity_range:(3,4)``)."""
-    return {key: ast.literal_eval(value) for key, _, value in (pair.partition(":") for pair in pairs)}
+def _literal_kwargs(pairs: list[str], strings: bool = False) -> dict[str, Any]:
+    """
+    ``key:value`` command-line pairs whose values are Python literals (``velocity_range:(3,4)``).
+
+    :param pairs: the pairs
+    :param strings: keep a value that is not a literal as a string (as the zoo's ``-params`` does:
+        ``policy_kwargs:dict(preset='cpu')``); without it such a value is an error
+    :raises SystemExit: on a pair without ``:``, or a value that is not a literal when ``strings`` is off
+    """
+    result: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition(":")
+        if not sep:
+            raise SystemExit(f"Expected key:value, got {pair!r}")
+        try:
+            result[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError) as error:
+            if not strings:
+                raise SystemExit(f"{pair!r}: {value!r} is not a Python literal") from error
+            result[key] = value
+    return result
 
 
-def _with_env_kwargs(method: str, env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any] | None:
-    """The ``train`` overrides that add ``env_kwargs`` to the method's config entry's own (RL²'s ``memory``)."""
+def _overrides(method: str, env_id: str, env_kwargs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any] | None:
+    """
+    The ``train`` overrides of a run: ``params`` (hyper-parameters replacing the config entry's), and
+    ``env_kwargs`` added to the entry's own (RL²'s ``memory``).
+    """
     if not env_kwargs:
-        return None
+        return params or None
     entry = load_hyperparams(CONFIG_DIR / METHODS[method][1], env_id)
-    return {"env_kwargs": {**(entry.get("env_kwargs") or {}), **env_kwargs}}
+    return {**params, "env_kwargs": {**(entry.get("env_kwargs") or {}), **env_kwargs}}
+
+
+def _check_variant(folder: Path, env_kwargs: dict[str, Any], params: dict[str, Any]) -> None:
+    """
+    Refuse a finished run trained with other env kwargs or hyper-parameters than the command's (one results
+    file, one variant).
+
+    :raises SystemExit: naming the folder, the key, and both values
+    """
+    hyperparams = Run.from_folder(folder).hyperparams
+    trained_with = hyperparams.get("env_kwargs") or {}
+    for key, value in env_kwargs.items():
+        if trained_with.get(key) != value:
+            raise SystemExit(f"{folder} was trained with env kwargs {trained_with}, not --env-kwargs {key}:{value!r}")
+    for key, value in params.items():
+        if hyperparams.get(key) != value:
+            raise SystemExit(f"{folder} was trained with {key}={hyperparams.get(key)!r}, not --params {key}:{value!r}")
 
 
 def _wall_time(folder: Path) -> float:
@@ -249,13 +292,23 @@ def main() -> None:
     parser.add_argument(
         "--env-kwargs", nargs="*", default=[], help="env kwargs of every run (training and meta-test), key:value literals"
     )
-    parser.add_argument("--runs-folder", type=Path, default=RUNS, help="where the runs live (one per env variant)")
+    parser.add_argument(
+        "--params",
+        nargs="*",
+        default=[],
+        help="hyper-parameters replacing the config entry's in every run, key:value (Python literals, anything else "
+        "a string, like the zoo's -params; a variant: give it its own --runs-folder), "
+        "e.g. \"policy_kwargs:dict(preset='cpu', value_function='shared')\"",
+    )
+    parser.add_argument("--runs-folder", type=Path, default=RUNS, help="where the runs live (one per variant)")
     parser.add_argument("--output", required=True)
     parser.add_argument("--eval-only", action="store_true", help="evaluate the finished runs, train nothing")
     args = parser.parse_args()
     _package_hash()  # now, before any training: the cache keys must name the code this process has imported
     ood = _literal_kwargs([args.ood]) if args.ood else None
-    env_kwargs = _literal_kwargs(args.env_kwargs)
+    env_kwargs, params = _literal_kwargs(args.env_kwargs), _literal_kwargs(args.params, strings=True)
+    if "env_kwargs" in params:
+        raise SystemExit("Give env kwargs with --env-kwargs, not --params env_kwargs:...")
     root: Path = args.runs_folder
     runs = [(method, int(seed)) for spec in args.runs for method, seeds in [spec.split(":")] for seed in seeds.split(",")]
     for method, seed in runs:
@@ -276,7 +329,7 @@ def main() -> None:
             verbose=0,
             meta_eval_freq=max(args.budget // 20, 1),
             device="cpu",
-            overrides=_with_env_kwargs(method, args.env_id, env_kwargs),
+            overrides=_overrides(method, args.env_id, env_kwargs, params),
         )
 
     methods: dict[str, Any] = {}
@@ -286,9 +339,7 @@ def main() -> None:
         if not _finished(folder, args.budget):
             print(f"-- {method} seed {seed} not finished: left out of the results", flush=True)
             continue
-        trained_with = Run.from_folder(folder).hyperparams.get("env_kwargs") or {}
-        if any(trained_with.get(key) != value for key, value in env_kwargs.items()):  # one results file, one env variant
-            raise SystemExit(f"{folder} was trained with env kwargs {trained_with}, not --env-kwargs {env_kwargs}")
+        _check_variant(folder, env_kwargs, params)
         result = _evaluate(folder, args.env_id, None, features=method == "trmrl" and seed == runs[0][1])
         entry = methods.setdefault(method, {"seeds": [], "meta_test_returns": [], "meta_test_success": [], "ood_returns": []})
         if not entry["seeds"]:  # the online-adaptation curve (reward per timestep) of the method's first seed
@@ -318,6 +369,7 @@ def main() -> None:
         "env_id": args.env_id,
         "budget_steps": args.budget,
         "env_kwargs": env_kwargs,
+        **({"params": params} if params else {}),
         "protocol": "20 held-out tasks x 6 sequential episodes, deterministic actions, frozen parameters, seed 0",
         "commands": "python "
         + " ".join(a for a in sys.argv if a != "--eval-only")

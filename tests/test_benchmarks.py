@@ -49,3 +49,49 @@ def test_finished_refuses_a_larger_budget_run(learning: ModuleType, tmp_path: Pa
     assert learning._finished(larger, 5_000_000)
     with pytest.raises(SystemExit, match=r"run for 5000000 steps, not --budget 2000000"):
         learning._finished(larger, 2_000_000)
+
+
+def _config(folder: Path, hyperparams: dict[str, object]) -> Path:
+    """A run folder's ``config.yml`` as ``train`` writes it."""
+    folder.mkdir(parents=True)
+    saved = {"env_id": "TrMRL-PointGoal-v0", "method": "trmrl", "algo": "ppo", "hyperparams": hyperparams, "seed": 0}
+    (folder / "config.yml").write_text(yaml.safe_dump(saved))
+    return folder
+
+
+def test_params_variant_is_checked(learning: ModuleType, tmp_path: Path) -> None:
+    shared = "dict(preset='cpu', value_function='shared')"
+    folder = _config(tmp_path / "shared", {"policy_kwargs": shared, "env_kwargs": {"n_transitions": 20}})
+    learning._check_variant(folder, {"n_transitions": 20}, {"policy_kwargs": shared})
+    learning._check_variant(folder, {}, {})  # no variant asked: the check is the caller's --runs-folder
+    with pytest.raises(SystemExit, match=r"shared was trained with policy_kwargs=.*shared.*not --params policy_kwargs:"):
+        learning._check_variant(folder, {}, {"policy_kwargs": "dict(preset='cpu')"})
+    with pytest.raises(SystemExit, match=r"not --params gamma:0.99"):
+        learning._check_variant(folder, {}, {"gamma": 0.99})  # absent from the run's config
+    with pytest.raises(SystemExit, match=r"not --env-kwargs n_transitions:5"):
+        learning._check_variant(folder, {"n_transitions": 5}, {})
+
+
+def test_overrides_merge_params_and_env_kwargs(learning: ModuleType) -> None:
+    assert learning._overrides("trmrl", "TrMRL-PointGoal-v0", {}, {}) is None
+    assert learning._overrides("trmrl", "TrMRL-PointGoal-v0", {}, {"gamma": 0.9}) == {"gamma": 0.9}
+    # RL²'s entry has env kwargs of its own (memory across the trial): the command's are added to them
+    merged = learning._overrides("rl2", "TrMRL-PointGoal-v0", {"n_transitions": 20}, {"gamma": 0.9})
+    assert merged is not None and merged["gamma"] == 0.9
+    assert merged["env_kwargs"]["n_transitions"] == 20 and "memory" in merged["env_kwargs"]
+
+
+def test_literal_kwargs(learning: ModuleType) -> None:
+    assert learning._literal_kwargs(["velocity_range:(3,4)", "train_goals:'fresh'"]) == {
+        "velocity_range": (3, 4),
+        "train_goals": "fresh",
+    }
+    with pytest.raises(SystemExit, match=r"'train_goals:fresh': 'fresh' is not a Python literal"):
+        learning._literal_kwargs(["train_goals:fresh"])
+    with pytest.raises(SystemExit, match="Expected key:value, got 'gamma'"):
+        learning._literal_kwargs(["gamma"])
+    policy = "dict(preset='cpu', value_function='shared')"  # the zoo's policy_kwargs are such strings
+    assert learning._literal_kwargs([f"policy_kwargs:{policy}", "gamma:0.9"], strings=True) == {
+        "policy_kwargs": policy,
+        "gamma": 0.9,
+    }
