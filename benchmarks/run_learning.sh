@@ -48,12 +48,17 @@ $PY benchmarks/closest_approach.py benchmarks/runs_fresh/trmrl/TrMRL-ML1-Reach-v
 # (cp -r benchmarks/runs_fresh benchmarks/runs_fresh_5m first). TrMRL seed 0 (sessions 6-7); seed 1 and the MLP not run:
 $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 --runs-folder benchmarks/runs_fresh_5m --runs trmrl:0 --output benchmarks/results/ml1_reach_fresh_5m.json
 $PY benchmarks/closest_approach.py benchmarks/runs_fresh_5m/trmrl/TrMRL-ML1-Reach-v0_0 --n-tasks 20 --output benchmarks/results/ml1_reach_fresh_5m.closest.json
-# Fresh goals with a 20-transition window (started in session 7, cut at its end; re-running resumes it from its last checkpoint):
+# Fresh goals with a 20-transition window (sessions 7-8, resumed from its 1.4 M checkpoint):
 $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 2000000 --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 n_transitions:20 --runs-folder benchmarks/runs_fresh_n20 --runs trmrl:0 --output benchmarks/results/ml1_reach_fresh_n20.json
 # Its 1 M checkpoint against the 5-transition run's, same protocol and held-out goals (session 7):
 $PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_0/checkpoints/rl_model_1000000_steps.zip TrMRL-ML1-Reach-v0 --n-tasks 20 --n-episodes 6 --output benchmarks/results/ml1_reach_fresh_n20.checkpoint_1m.json
 $PY -m sb3_trmrl evaluate benchmarks/runs_fresh/trmrl/TrMRL-ML1-Reach-v0_0/checkpoints/rl_model_1000000_steps.zip TrMRL-ML1-Reach-v0 --n-tasks 20 --n-episodes 6 --output benchmarks/results/ml1_reach_fresh_n5.checkpoint_1m.json
 $PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_0/checkpoints/rl_model_1400000_steps.zip TrMRL-ML1-Reach-v0 --n-tasks 20 --n-episodes 6 --output benchmarks/results/ml1_reach_fresh_n20.checkpoint_1400k.json
+# Its checkpoints from 1 M to 2 M, each with the full meta-test, and where its final model's hand goes (session 8):
+$PY benchmarks/checkpoint_curve.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_0 --from-steps 1000000 --output benchmarks/results/ml1_reach_fresh_n20.checkpoints.json
+$PY benchmarks/closest_approach.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_0 --n-tasks 20 --output benchmarks/results/ml1_reach_fresh_n20.closest.json
+# ML1's own 50 train goals with a 20-transition window (session 8):
+$PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 2000000 --env-kwargs n_transitions:20 --runs-folder benchmarks/runs_n20 --runs trmrl:0 --output benchmarks/results/ml1_reach_n20.json
 # Queued, not run yet: ML1-Reach at its entry's 5 M steps, resuming copies of the 2 M runs (mkdir -p benchmarks/runs_5m &&
 # cp -r benchmarks/runs/{trmrl,mlp} benchmarks/runs_5m/ first; learning.py refuses to report a folder's model under another budget):
 # $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 mlp:0 --runs-folder benchmarks/runs_5m --output benchmarks/results/ml1_reach_5m.json
