@@ -3,8 +3,8 @@
 The meta-test during training (``MetaEvalCallback``) uses 5 tasks × 2 episodes to stay cheap; this runs the full
 protocol (``evaluate_meta``: 20 held-out tasks × 6 episodes, deterministic, seed 0 by default) on each
 ``checkpoints/rl_model_{steps}_steps.zip`` of a run, with the checkpoint's own VecNormalize stats and the run's
-env kwargs, so that a single checkpoint's number can be read against its neighbours'. Writes one JSON and a PNG
-(episode-1 success, or return for envs without success, against steps).
+env kwargs, so that a single checkpoint's number can be read against its neighbours'. Writes one JSON and, for two
+checkpoints or more, a PNG (episode-1 success, or return for envs without success, against steps).
 
 Usage:
   python benchmarks/checkpoint_curve.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_0 \\
@@ -41,7 +41,8 @@ def checkpoints(folder: Path, from_steps: int = 0, to_steps: int | None = None) 
         if match and from_steps <= int(match.group(1)) <= (to_steps if to_steps is not None else sys.maxsize):
             found.append((int(match.group(1)), path))
     if not found:
-        raise SystemExit(f"No checkpoint of {folder} between {from_steps} and {to_steps} steps")
+        upto = f" to {to_steps}" if to_steps is not None else " on"
+        raise SystemExit(f"No checkpoint of {folder} from {from_steps} steps{upto}")
     return sorted(found)
 
 
@@ -128,6 +129,9 @@ def main() -> None:
         "checkpoints": rows,
     }
     args.output.write_text(json.dumps(report, indent=2) + "\n")
+    if len(rows) < 2:  # one point is no curve
+        print(f"Wrote {args.output}")
+        return
     plot(rows, args.output.with_suffix(".png"), f"{run.env_id} {run.eval_env_kwargs()}, {run.method} seed {run.seed}")
     print(f"Wrote {args.output} and {args.output.with_suffix('.png')}")
 

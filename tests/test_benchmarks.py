@@ -95,3 +95,19 @@ def test_literal_kwargs(learning: ModuleType) -> None:
         "policy_kwargs": policy,
         "gamma": 0.9,
     }
+
+
+def test_checkpoint_curve_picks_checkpoints_in_step_order(tmp_path: Path) -> None:
+    spec = importlib.util.spec_from_file_location("benchmark_checkpoints", ROOT / "benchmarks" / "checkpoint_curve.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    (tmp_path / "checkpoints").mkdir()
+    for steps in (900_000, 1_000_000, 1_100_000, 2_000_000):
+        (tmp_path / "checkpoints" / f"rl_model_{steps}_steps.zip").touch()
+        (tmp_path / "checkpoints" / f"rl_model_vecnormalize_{steps}_steps.pkl").touch()
+    # numeric order (a string sort would put 1,100,000 before 900,000), the range inclusive at both ends
+    assert [steps for steps, _ in module.checkpoints(tmp_path)] == [900_000, 1_000_000, 1_100_000, 2_000_000]
+    assert [steps for steps, _ in module.checkpoints(tmp_path, 1_000_000, 1_100_000)] == [1_000_000, 1_100_000]
+    with pytest.raises(SystemExit, match=r"No checkpoint of .* from 3000000 steps on"):
+        module.checkpoints(tmp_path, 3_000_000)
