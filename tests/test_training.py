@@ -38,6 +38,45 @@ def test_every_registered_id_has_zoo_entries():
             assert entry["policy"] == "TrMRLPolicy"
 
 
+def test_fresh_goal_config_is_the_metaworld_entry_plus_its_deviations():
+    """ppo_ml1_fresh.yml repeats ppo.yml's MetaWorld settings (yaml anchors do not cross files): they must not drift."""
+    fresh = load_hyperparams(CONFIG_DIR / "ppo_ml1_fresh.yml", "TrMRL-ML1-Reach-v0")
+    base = load_hyperparams(CONFIG_DIR / "ppo.yml", "TrMRL-ML1-Reach-v0")
+    assert fresh.pop("env_kwargs") == {"train_goals": "fresh", "episodes_per_trial": 1, "n_transitions": 20}
+    assert fresh.pop("n_timesteps") == 2e6  # the budget it was measured at
+    del base["n_timesteps"]
+    assert fresh == base
+
+
+@pytest.mark.metaworld
+def test_fresh_goal_config_trains_and_evaluates(tmp_path):
+    model, run = train(
+        "TrMRL-ML1-Reach-v0",
+        conf_file=CONFIG_DIR / "ppo_ml1_fresh.yml",
+        n_timesteps=200,
+        log_folder=tmp_path,
+        progress_bar=False,
+        overrides={"n_envs": 1, "n_steps": 100, "batch_size": 50, "n_epochs": 1},
+    )
+    assert model.observation_space[TRANSITIONS_KEY].shape[0] == 20
+    assert run.eval_env_kwargs() == {"train_goals": "fresh", "n_transitions": 20}  # the meta-test's own trial length
+    out = tmp_path / "e.json"
+    main(
+        [
+            "evaluate",
+            str(run.folder / "model.zip"),
+            "TrMRL-ML1-Reach-v0",
+            "--n-tasks",
+            "1",
+            "--n-episodes",
+            "1",
+            "--output",
+            str(out),
+        ]
+    )
+    assert json.loads(out.read_text())["env_kwargs"] == {"train_goals": "fresh", "n_transitions": 20}
+
+
 def test_train_checkpoint_and_resume(tmp_path):
     overrides = {**TINY, "normalize": "dict(norm_obs_keys=['transitions'])"}
     _, run = train(
