@@ -64,6 +64,8 @@ $PY benchmarks/checkpoint_curve.py benchmarks/runs_n20/trmrl/TrMRL-ML1-Reach-v0_
 $PY benchmarks/checkpoint_curve.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 --from-steps 1000000 --to-steps 1000000 --output benchmarks/results/ml1_reach.checkpoint_1m.json
 # Fresh goals, 20 transitions, seed 1 (session 8):
 $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 2000000 --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 n_transitions:20 --runs-folder benchmarks/runs_fresh_n20 --runs trmrl:0,1 --output benchmarks/results/ml1_reach_fresh_n20.json
+$PY benchmarks/closest_approach.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_1 --n-tasks 20 --output benchmarks/results/ml1_reach_fresh_n20.closest_seed1.json
+$PY benchmarks/checkpoint_curve.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_1 --from-steps 1400000 --output benchmarks/results/ml1_reach_fresh_n20.checkpoints_seed1.json
 # Queued, not run yet: ML1-Reach at its entry's 5 M steps, resuming copies of the 2 M runs (mkdir -p benchmarks/runs_5m &&
 # cp -r benchmarks/runs/{trmrl,mlp} benchmarks/runs_5m/ first; learning.py refuses to report a folder's model under another budget):
 # $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 mlp:0 --runs-folder benchmarks/runs_5m --output benchmarks/results/ml1_reach_5m.json

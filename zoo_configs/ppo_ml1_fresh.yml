@@ -4,7 +4,8 @@
 #                          with ML1's 50, the observed object position lets the policy memorise them instead
 #   - n_transitions: 20   the paper uses 5; 20 makes the goal estimate precise enough for the 5 cm radius
 # and one episode per trial (more goals per PPO iteration). Measured (20 held-out goals x 6 episodes):
-#   seed 0 at 2 M steps: 0.85 held-out success (final model), 0.90-0.95 at every checkpoint from 1.4 M on;
+#   at 2 M steps, final models 0.85 (seed 0) and 0.90 (seed 1) held-out success; checkpoints 1.4-2 M
+#   0.90-0.95 (seed 0) and 0.60-0.85 (seed 1), so >= 90 % is not yet robust;
 #   with ML1's 50 goals instead, 0.25 at 1 M (memorising); with 5 transitions, 0.65 at 2 M and at 5 M.
 # Results trained this way are not comparable with published ML1 numbers (those meta-train on the 50 goals).
 #   sb3-trmrl train TrMRL-ML1-Reach-v0 --conf-file zoo_configs/ppo_ml1_fresh.yml
