@@ -24,7 +24,6 @@ So does a variant of the hyper-parameters (``--params``, replacing the config en
 from __future__ import annotations
 
 import argparse
-import ast
 import csv
 import functools
 import hashlib
@@ -42,6 +41,7 @@ import torch as th
 import yaml
 
 import sb3_trmrl
+from sb3_trmrl.cli import key_values
 from sb3_trmrl.evaluation import MetaEvalResult, evaluate_meta
 from sb3_trmrl.metaworld_evaluation import evaluate_metaworld
 from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
@@ -221,29 +221,6 @@ def _mean_adaptation(by_method: dict[str, list[dict[str, Any]]]) -> dict[str, di
     return merged
 
 
-def _literal_kwargs(pairs: list[str], strings: bool = False) -> dict[str, Any]:
-    """
-    ``key:value`` command-line pairs whose values are Python literals (``velocity_range:(3,4)``).
-
-    :param pairs: the pairs
-    :param strings: keep a value that is not a literal as a string (as the zoo's ``-params`` does:
-        ``policy_kwargs:dict(preset='cpu')``); without it such a value is an error
-    :raises SystemExit: on a pair without ``:``, or a value that is not a literal when ``strings`` is off
-    """
-    result: dict[str, Any] = {}
-    for pair in pairs:
-        key, sep, value = pair.partition(":")
-        if not sep:
-            raise SystemExit(f"Expected key:value, got {pair!r}")
-        try:
-            result[key] = ast.literal_eval(value)
-        except (ValueError, SyntaxError) as error:
-            if not strings:
-                raise SystemExit(f"{pair!r}: {value!r} is not a Python literal") from error
-            result[key] = value
-    return result
-
-
 def _overrides(method: str, env_id: str, env_kwargs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any] | None:
     """
     The ``train`` overrides of a run: ``params`` (hyper-parameters replacing the config entry's), and
@@ -305,8 +282,8 @@ def main() -> None:
     parser.add_argument("--eval-only", action="store_true", help="evaluate the finished runs, train nothing")
     args = parser.parse_args()
     _package_hash()  # now, before any training: the cache keys must name the code this process has imported
-    ood = _literal_kwargs([args.ood]) if args.ood else None
-    env_kwargs, params = _literal_kwargs(args.env_kwargs), _literal_kwargs(args.params, strings=True)
+    ood = key_values([args.ood], strings=False) if args.ood else None
+    env_kwargs, params = key_values(args.env_kwargs, strings=False), key_values(args.params)
     if "env_kwargs" in params:
         raise SystemExit("Give env kwargs with --env-kwargs, not --params env_kwargs:...")
     root: Path = args.runs_folder

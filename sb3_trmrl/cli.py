@@ -18,8 +18,15 @@ __all__ = ["main"]
 MAIN_ENV_ID = "TrMRL-PointGoal-v0"
 
 
-def _key_values(pairs: list[str] | None) -> dict[str, Any]:
-    """``key:value`` pairs; values are Python literals (``split:'test'``, ``velocity_range:(3,4)``)."""
+def key_values(pairs: list[str] | None, strings: bool = True) -> dict[str, Any]:
+    """
+    ``key:value`` command-line pairs; values are Python literals (``split:'test'``, ``velocity_range:(3,4)``).
+
+    :param pairs: the pairs
+    :param strings: keep a value that is not a literal as a string (as the zoo's ``-params`` does:
+        ``policy_kwargs:dict(preset='cpu')``); without it such a value is an error
+    :raises SystemExit: on a pair without ``:``, or a value that is not a literal when ``strings`` is off
+    """
     result: dict[str, Any] = {}
     for pair in pairs or []:
         key, sep, value = pair.partition(":")
@@ -27,7 +34,9 @@ def _key_values(pairs: list[str] | None) -> dict[str, Any]:
             raise SystemExit(f"Expected key:value, got {pair!r}")
         try:
             result[key] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
+        except (ValueError, SyntaxError) as error:
+            if not strings:
+                raise SystemExit(f"{pair!r}: {value!r} is not a Python literal") from error
             result[key] = value
     return result
 
@@ -70,7 +79,7 @@ def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]
         "split": args.split,
         "deterministic": not args.stochastic,
         "seed": args.seed,
-        "env_kwargs": {**env_kwargs, **_key_values(args.env_kwargs)},
+        "env_kwargs": {**env_kwargs, **key_values(args.env_kwargs)},
         "normalization": stats,
         "wrapper_class": wrapper_class,
     }
@@ -126,7 +135,7 @@ def _train(args: argparse.Namespace) -> Path:
         progress_bar=not args.no_progress,
         device=args.device,
         verbose=args.verbose,
-        overrides=_key_values(args.params),
+        overrides=key_values(args.params),
         meta_eval_freq=args.eval_freq,
         meta_eval_tasks=args.eval_tasks,
         meta_eval_episodes=args.eval_episodes,

@@ -81,17 +81,19 @@ def test_overrides_merge_params_and_env_kwargs(learning: ModuleType) -> None:
     assert merged["env_kwargs"]["n_transitions"] == 20 and "memory" in merged["env_kwargs"]
 
 
-def test_literal_kwargs(learning: ModuleType) -> None:
-    assert learning._literal_kwargs(["velocity_range:(3,4)", "train_goals:'fresh'"]) == {
+def test_key_values() -> None:
+    from sb3_trmrl.cli import key_values
+
+    assert key_values(["velocity_range:(3,4)", "train_goals:'fresh'"], strings=False) == {
         "velocity_range": (3, 4),
         "train_goals": "fresh",
     }
     with pytest.raises(SystemExit, match=r"'train_goals:fresh': 'fresh' is not a Python literal"):
-        learning._literal_kwargs(["train_goals:fresh"])
+        key_values(["train_goals:fresh"], strings=False)
     with pytest.raises(SystemExit, match="Expected key:value, got 'gamma'"):
-        learning._literal_kwargs(["gamma"])
+        key_values(["gamma"])
     policy = "dict(preset='cpu', value_function='shared')"  # the zoo's policy_kwargs are such strings
-    assert learning._literal_kwargs([f"policy_kwargs:{policy}", "gamma:0.9"], strings=True) == {
+    assert key_values([f"policy_kwargs:{policy}", "gamma:0.9"]) == {
         "policy_kwargs": policy,
         "gamma": 0.9,
     }
