@@ -67,9 +67,7 @@ def evaluate_checkpoints(
             n_tasks=n_tasks,
             n_episodes=n_episodes,
             seed=seed,
-            env_kwargs=run.eval_env_kwargs(),
-            normalization=run.normalization(path),
-            wrapper_class=run.wrapper_class(),
+            **run.meta_test_kwargs(path),
         )
         row = {
             "steps": steps,

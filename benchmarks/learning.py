@@ -120,16 +120,10 @@ def _evaluate(folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, feat
             arrays = np.load(cache.with_suffix(".npz"))
             result.features, result.feature_tasks = arrays["features"], arrays["feature_tasks"]
         return result
-    result = evaluate_meta(
-        run.load_model(device="cpu"),
-        env_id,
-        n_tasks=20,
-        n_episodes=6,
-        env_kwargs={**run.eval_env_kwargs(), **(env_kwargs or {})},
-        normalization=run.normalization(),
-        record_features=features,
-        wrapper_class=run.wrapper_class(),
-    )
+    protocol = run.meta_test_kwargs()
+    protocol["env_kwargs"] = {**protocol["env_kwargs"], **(env_kwargs or {})}
+    model = run.load_model(device="cpu")
+    result = evaluate_meta(model, env_id, n_tasks=20, n_episodes=6, record_features=features, **protocol)
     cache.parent.mkdir(exist_ok=True)
     if features and result.features is not None and result.feature_tasks is not None:
         np.savez(cache.with_suffix(".npz"), features=result.features, feature_tasks=result.feature_tasks)

@@ -69,19 +69,19 @@ def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]
         raise SystemExit(f"No VecNormalize stats at {args.vecnormalize!r}")
     run = Run.of_model(model_path)
     if run is None:
-        model, env_kwargs, wrapper_class, stats = _load_any(str(model_path), args.device), {}, None, args.vecnormalize
+        model = _load_any(str(model_path), args.device)
+        from_run: dict[str, Any] = {"env_kwargs": {}, "normalization": args.vecnormalize, "wrapper_class": None}
     else:
-        model, env_kwargs, wrapper_class = run.load_model(model_path, args.device), run.eval_env_kwargs(), run.wrapper_class()
-        stats = args.vecnormalize or run.normalization(model_path)
+        model, from_run = run.load_model(model_path, args.device), run.meta_test_kwargs(model_path, args.vecnormalize)
     return model, {
         "n_tasks": args.n_tasks,
         "n_episodes": args.n_episodes,
         "split": args.split,
         "deterministic": not args.stochastic,
         "seed": args.seed,
-        "env_kwargs": {**env_kwargs, **key_values(args.env_kwargs)},
-        "normalization": stats,
-        "wrapper_class": wrapper_class,
+        "env_kwargs": {**from_run["env_kwargs"], **key_values(args.env_kwargs)},
+        "normalization": from_run["normalization"],
+        "wrapper_class": from_run["wrapper_class"],
     }
 
 

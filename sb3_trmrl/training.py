@@ -172,6 +172,24 @@ class Run:
             raise ValueError(f"The run normalises observations but {stats} is missing")
         return None
 
+    def meta_test_kwargs(
+        self, model_path: str | os.PathLike | None = None, normalization: str | None = None
+    ) -> dict[str, Any]:
+        """
+        What :func:`~sb3_trmrl.evaluation.evaluate_meta` needs to meta-test a model of this run as it was trained:
+        the run's env kwargs (:meth:`eval_env_kwargs`), the VecNormalize stats saved with that model
+        (:meth:`normalization`) and the entry's ``env_wrapper`` (:meth:`wrapper_class`).
+
+        :param model_path: ``model.zip`` (the default), ``best/best_model.zip`` or a checkpoint of this run
+        :param normalization: VecNormalize stats to use instead of the model's own (then those need not exist)
+        :return: ``env_kwargs``, ``normalization`` and ``wrapper_class`` keyword arguments
+        """
+        return {
+            "env_kwargs": self.eval_env_kwargs(),
+            "normalization": normalization or self.normalization(model_path),
+            "wrapper_class": self.wrapper_class(),
+        }
+
     def wrapper_class(self) -> Callable[[gym.Env], gym.Env] | None:
         """The entry's ``env_wrapper``, parsed by the zoo's own ``get_wrapper_class``."""
         if not self.hyperparams.get("env_wrapper"):
