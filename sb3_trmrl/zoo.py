@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import runpy
 import sys
 from typing import TYPE_CHECKING, Any
@@ -11,7 +12,7 @@ from sb3_trmrl.policies import VALUE_FUNCTIONS
 if TYPE_CHECKING:
     import optuna
 
-__all__ = ["TRMRL_SEARCH_SPACE", "optimize", "record_video", "sample_trmrl_params"]
+__all__ = ["TRMRL_SEARCH_SPACE", "is_trmrl_policy", "optimize", "record_video", "sample_trmrl_params"]
 
 #: The choices :func:`sample_trmrl_params` draws from (plus log-uniform learning rate and entropy coefficient).
 TRMRL_SEARCH_SPACE: dict[str, list[Any]] = {
@@ -70,6 +71,28 @@ def sample_trmrl_params(trial: optuna.Trial, base: dict[str, Any], n_envs: int) 
     }
 
 
+def is_trmrl_policy(policy: Any) -> bool:
+    """
+    Whether a zoo entry's ``policy`` is TrMRLPolicy: the alias ``"TrMRLPolicy"``, a dotted path to it or to a
+    subclass (``"sb3_trmrl.TrMRLPolicy"``, the form ``rl_zoo3`` and ``sb3-trmrl train`` also accept), or the class.
+
+    :param policy: the entry's ``policy`` value
+    """
+    from sb3_trmrl.policies import TrMRLPolicy
+
+    if isinstance(policy, str):
+        if policy == "TrMRLPolicy":
+            return True
+        module_name, _, name = policy.rpartition(".")
+        if not module_name:
+            return False
+        try:
+            policy = getattr(importlib.import_module(module_name), name)
+        except (ImportError, AttributeError):
+            return False  # not ours to judge: the zoo reports a bad policy path itself
+    return isinstance(policy, type) and issubclass(policy, TrMRLPolicy)
+
+
 def _run_zoo_module(module: str, argv: list[str]) -> None:
     saved = sys.argv
     sys.argv = [module, *argv]
@@ -85,7 +108,8 @@ def optimize(argv: list[str]) -> None:
 
     ``sb3-trmrl optimize --algo ppo --env TrMRL-PointGoal-v0 --conf-file zoo_configs/ppo.yml --n-trials 20
     --storage logs/study.log --study-name trmrl`` takes the zoo's own arguments (``-optimize`` and
-    ``--gym-packages sb3_trmrl`` are added when missing). Entries with another policy (the baselines) keep
+    ``--gym-packages sb3_trmrl`` are added when missing). TrMRLPolicy entries are those :func:`is_trmrl_policy`
+    accepts (the alias or a dotted path). Entries with another policy (the baselines) keep
     the zoo's own sampler. The zoo's ``-optimize`` without this launcher samples ``net_arch`` and
     ``activation_fn`` only, replacing the entry's ``policy_kwargs`` (so the default transformer).
 
@@ -106,7 +130,7 @@ def optimize(argv: list[str]) -> None:
 
     def sampler(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]) -> dict[str, Any]:
         base = current.get("hyperparams") or {}
-        if base.get("policy") != "TrMRLPolicy":
+        if not is_trmrl_policy(base.get("policy")):
             return zoo_sampler(trial, n_actions, n_envs, additional_args)
         return sample_trmrl_params(trial, base, n_envs)
 

@@ -87,6 +87,19 @@ def test_zoo_optimize_with_journal_storage(tmp_path):
     assert trials[0].params["n_steps_pow"] == 5
 
 
+def test_is_trmrl_policy_accepts_the_alias_dotted_paths_and_subclasses():
+    from sb3_trmrl.policies import TrMRLPolicy
+    from sb3_trmrl.zoo import is_trmrl_policy
+
+    class Custom(TrMRLPolicy):
+        pass
+
+    for policy in ("TrMRLPolicy", "sb3_trmrl.TrMRLPolicy", "sb3_trmrl.policies.TrMRLPolicy", TrMRLPolicy, Custom):
+        assert is_trmrl_policy(policy), policy
+    for policy in ("MlpPolicy", "MultiInputPolicy", "stable_baselines3.ppo.MlpPolicy", "no_such.Module", None, 3):
+        assert not is_trmrl_policy(policy), policy
+
+
 def test_optimize_launcher_samples_the_transformer(tmp_path):
     optuna = pytest.importorskip("optuna")
     from sb3_trmrl.zoo import TRMRL_SEARCH_SPACE
