@@ -113,3 +113,43 @@ def test_checkpoint_curve_picks_checkpoints_in_step_order(tmp_path: Path) -> Non
     assert [steps for steps, _ in module.checkpoints(tmp_path, 1_000_000, 1_100_000)] == [1_000_000, 1_100_000]
     with pytest.raises(SystemExit, match=r"No checkpoint of .* from 3000000 steps on"):
         module.checkpoints(tmp_path, 3_000_000)
+
+
+@pytest.fixture(scope="module")
+def compare() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("benchmark_compare", ROOT / "benchmarks" / "compare_variants.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _report(trmrl_returns: list[list[float]], budget: int = 2_000_000, **extra: object) -> dict[str, object]:
+    methods = {
+        "trmrl": {"seeds": list(range(len(trmrl_returns))), "meta_test_returns": trmrl_returns},
+        "mlp": {"seeds": [0], "meta_test_returns": [[-200.0, -210.0]], "ood_returns": [[-500.0, -510.0]]},
+    }
+    return {"env_id": "TrMRL-HalfCheetahVel-v0", "budget_steps": budget, "methods": methods, **extra}
+
+
+def test_compare_variants_reads_episode_1_per_seed(compare: ModuleType, tmp_path: Path) -> None:
+    base = _report([[-150.0, -100.0], [-50.0, -60.0]])
+    variant = _report([[-120.0, -1.0]], params={"n_envs": 20})
+    rows = compare.variant_rows([("ppo.yml", base), ("n_envs 20", variant)], "trmrl")
+    assert [row["episode_1"] for row in rows] == [[-150.0, -50.0], [-120.0]]
+    assert rows[0]["episode_1_mean"] == -100.0 and rows[1]["params"] == {"n_envs": 20}
+    assert rows[0]["ood_episode_1"] == [] and rows[0]["ood_episode_1_mean"] is None
+    reference = compare.references(base, "trmrl")
+    assert reference == {"mlp": {"episode_1_mean": -200.0, "ood_episode_1_mean": -500.0}}
+    text = compare.table(rows, reference)
+    assert "| n_envs 20 | [0] | -120.0 | -120.0 | - | - |" in text and "| mlp (reference) |" in text
+    compare.plot(rows, reference, tmp_path / "v.png", "test")
+    assert (tmp_path / "v.png").stat().st_size > 0
+
+
+def test_compare_variants_refuses_incomparable_reports(compare: ModuleType) -> None:
+    base = _report([[-150.0]])
+    with pytest.raises(SystemExit, match=r"'longer' is TrMRL-HalfCheetahVel-v0 at 5000000 steps"):
+        compare.variant_rows([("base", base), ("longer", _report([[-1.0]], budget=5_000_000))], "trmrl")
+    with pytest.raises(SystemExit, match=r"no method 'rl2'"):
+        compare.variant_rows([("base", base)], "rl2")
