@@ -153,3 +153,23 @@ def test_compare_variants_refuses_incomparable_reports(compare: ModuleType) -> N
         compare.variant_rows([("base", base), ("longer", _report([[-1.0]], budget=5_000_000))], "trmrl")
     with pytest.raises(SystemExit, match=r"no method 'rl2'"):
         compare.variant_rows([("base", base)], "rl2")
+
+
+@pytest.mark.mujoco
+def test_velocity_tracking_reports_every_held_out_task(tmp_path: Path) -> None:
+    from sb3_trmrl.training import train
+
+    spec = importlib.util.spec_from_file_location("benchmark_velocity", ROOT / "benchmarks" / "velocity_tracking.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    tiny = {"n_envs": 1, "n_steps": 40, "batch_size": 40, "n_epochs": 1}
+    _, run = train(
+        "TrMRL-HalfCheetahVel-v0", n_timesteps=40, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=tiny
+    )
+    result = module.velocity_tracking(run.folder, n_tasks=3, env_kwargs={"velocity_range": (3, 4)})
+    assert len(result["goal_velocity"]) == len(result["mean_velocity"]) == 3
+    assert all(3 <= goal <= 4 for goal in result["goal_velocity"])  # the OOD range reached the envs
+    assert result["top_speed"] == max(result["mean_velocity"]) and result["method"] == "trmrl"
+    module.plot([result], tmp_path / "v.png", "test")
+    assert (tmp_path / "v.png").stat().st_size > 0
