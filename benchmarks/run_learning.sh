@@ -69,3 +69,7 @@ $PY benchmarks/checkpoint_curve.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Rea
 # Queued, not run yet: ML1-Reach at its entry's 5 M steps, resuming copies of the 2 M runs (mkdir -p benchmarks/runs_5m &&
 # cp -r benchmarks/runs/{trmrl,mlp} benchmarks/runs_5m/ first; learning.py refuses to report a folder's model under another budget):
 # $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 mlp:0 --runs-folder benchmarks/runs_5m --output benchmarks/results/ml1_reach_5m.json
+# HalfCheetahVel: how fast each 2 M run runs per held-out goal velocity, in range and OOD (session 9):
+HCV_RUNS=(benchmarks/runs/trmrl/TrMRL-HalfCheetahVel-v0_{0,1,2,3} benchmarks/runs/oracle/TrMRL-HalfCheetahVel-v0_{0,1,2} benchmarks/runs/rl2/TrMRL-HalfCheetahVel-v0_{0,1} benchmarks/runs/mlp/TrMRL-HalfCheetahVel-v0_{0,1,2})
+$PY benchmarks/velocity_tracking.py "${HCV_RUNS[@]}" --output benchmarks/results/halfcheetahvel.velocity.json
+$PY benchmarks/velocity_tracking.py "${HCV_RUNS[@]}" --env-kwargs "velocity_range:(3,4)" --output benchmarks/results/halfcheetahvel.velocity_ood.json
