@@ -67,6 +67,7 @@ def velocity_tracking(folder: Path, n_tasks: int, env_kwargs: dict[str, Any], se
         "run": str(folder),
         "method": run.method,
         "seed": run.seed,
+        "label": f"{run.method} seed {run.seed} ({Path(folder).resolve().parent.parent.name})",
         "goal_velocity": goals.tolist(),
         "mean_velocity": mean_velocity.tolist(),
         "slope": float(slope),
@@ -92,7 +93,7 @@ def plot(results: list[dict[str, Any]], output: Path, title: str) -> None:
     for result in results:
         color = f"C{methods.index(result['method'])}"
         marker = markers[result["seed"] % len(markers)]
-        label = f"{result['method']} seed {result['seed']} (slope {result['slope']:.2f})"
+        label = f"{result['label']}, slope {result['slope']:.2f}"
         axes.scatter(result["goal_velocity"], result["mean_velocity"], color=color, marker=marker, s=18, label=label)
     axes.set_xlabel("goal velocity v* (held-out task)")
     axes.set_ylabel(f"mean velocity, steps {RUN_UP + 1}-200")
@@ -118,7 +119,7 @@ def main() -> None:
             raise SystemExit(f"{folder} is not a TrMRL-HalfCheetahVel-v0 run")
         result = velocity_tracking(folder, args.n_tasks, env_kwargs)
         print(
-            f"{result['method']} seed {result['seed']}: slope {result['slope']:.2f}, intercept {result['intercept']:.2f}, "
+            f"{result['label']}: slope {result['slope']:.2f}, intercept {result['intercept']:.2f}, "
             f"mean |v - v*| {result['mean_abs_error']:.2f}, top speed {result['top_speed']:.2f}",
             flush=True,
         )
