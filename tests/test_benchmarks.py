@@ -14,13 +14,18 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="module")
-def learning() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("benchmark_learning", ROOT / "benchmarks" / "learning.py")
+def _script(name: str) -> ModuleType:
+    """A ``benchmarks/`` script imported as a module (they are not a package)."""
+    spec = importlib.util.spec_from_file_location(f"benchmark_{name}", ROOT / "benchmarks" / f"{name}.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+@pytest.fixture(scope="module")
+def learning() -> ModuleType:
+    return _script("learning")
 
 
 def _run_folder(folder: Path, model_steps: int | None, config_budget: int) -> Path:
@@ -100,10 +105,7 @@ def test_key_values() -> None:
 
 
 def test_checkpoint_curve_picks_checkpoints_in_step_order(tmp_path: Path) -> None:
-    spec = importlib.util.spec_from_file_location("benchmark_checkpoints", ROOT / "benchmarks" / "checkpoint_curve.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = _script("checkpoint_curve")
     (tmp_path / "checkpoints").mkdir()
     for steps in (900_000, 1_000_000, 1_100_000, 2_000_000):
         (tmp_path / "checkpoints" / f"rl_model_{steps}_steps.zip").touch()
@@ -117,11 +119,7 @@ def test_checkpoint_curve_picks_checkpoints_in_step_order(tmp_path: Path) -> Non
 
 @pytest.fixture(scope="module")
 def compare() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("benchmark_compare", ROOT / "benchmarks" / "compare_variants.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return _script("compare_variants")
 
 
 def _report(trmrl_returns: list[list[float]], budget: int = 2_000_000, **extra: object) -> dict[str, object]:
@@ -159,10 +157,7 @@ def test_compare_variants_refuses_incomparable_reports(compare: ModuleType) -> N
 def test_velocity_tracking_reports_every_held_out_task(tmp_path: Path) -> None:
     from sb3_trmrl.training import train
 
-    spec = importlib.util.spec_from_file_location("benchmark_velocity", ROOT / "benchmarks" / "velocity_tracking.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = _script("velocity_tracking")
     tiny = {"n_envs": 1, "n_steps": 40, "batch_size": 40, "n_epochs": 1}
     _, run = train(
         "TrMRL-HalfCheetahVel-v0", n_timesteps=40, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=tiny
