@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sb3_trmrl.evaluation import _frozen_normalization, make_eval_vec_env
+from sb3_trmrl.evaluation import _frozen_normalization, make_eval_vec_env, task_rollout
 from sb3_trmrl.training import Run
 
 
@@ -38,18 +38,11 @@ def closest_approach(folder: str, split: str, n_tasks: int, seed: int = 0) -> di
     tasks_env = make_eval_vec_env(run.env_id, n_tasks, 1, split, run.eval_env_kwargs(), run.wrapper_class())
     stats = run.normalization()
     vec_env = _frozen_normalization(stats, tasks_env) if stats is not None else tasks_env
-    vec_env.seed(seed)
-    obs = vec_env.reset()
     closest = np.full(n_tasks, np.inf)
     final = np.zeros(n_tasks)
     success = np.zeros(n_tasks, dtype=bool)
     final_hand, goals = np.zeros((n_tasks, 3)), np.zeros((n_tasks, 3))
-    active = np.ones(n_tasks, dtype=bool)
-    state, episode_start = None, np.ones(n_tasks, dtype=bool)
-    while active.any():
-        actions, state = model.predict(obs, state=state, episode_start=episode_start, deterministic=True)  # type: ignore[arg-type]
-        obs, _, dones, infos = vec_env.step(actions)
-        episode_start = dones
+    for _, _, dones, infos, active in task_rollout(model, vec_env, seed):
         for k in np.flatnonzero(active):
             closest[k] = min(closest[k], float(infos[k]["obj_to_target"]))
             success[k] |= bool(infos[k].get("success", 0.0) >= 1.0)
@@ -57,7 +50,6 @@ def closest_approach(folder: str, split: str, n_tasks: int, seed: int = 0) -> di
                 metaworld_env = tasks_env.envs[k].unwrapped  # a MetaWorldML1Env
                 final_hand[k], goals[k] = metaworld_env.hand_position, metaworld_env.goal_position  # type: ignore[attr-defined]
                 final[k] = float(infos[k]["obj_to_target"])
-        active &= ~dones
     vec_env.close()
     return {
         "closest_m": closest.tolist(),

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from sb3_trmrl.cli import key_values
-from sb3_trmrl.evaluation import _frozen_normalization, make_eval_vec_env
+from sb3_trmrl.evaluation import _frozen_normalization, make_eval_vec_env, task_rollout
 from sb3_trmrl.training import Run
 
 #: Steps of an episode before the velocity counts (the cheetah accelerates from rest).
@@ -45,21 +45,12 @@ def velocity_tracking(folder: Path, n_tasks: int, env_kwargs: dict[str, Any], se
     )
     stats = protocol["normalization"]
     vec_env = _frozen_normalization(stats, tasks_env) if stats is not None else tasks_env
-    vec_env.seed(seed)
-    model = run.load_model(device="cpu")
-    obs = vec_env.reset()
     goals = np.zeros(n_tasks)
     velocities: list[list[float]] = [[] for _ in range(n_tasks)]
-    active = np.ones(n_tasks, dtype=bool)
-    state, episode_start = None, np.ones(n_tasks, dtype=bool)
-    while active.any():
-        actions, state = model.predict(obs, state=state, episode_start=episode_start, deterministic=True)  # type: ignore[arg-type]
-        obs, _, dones, infos = vec_env.step(actions)
-        episode_start = dones
+    for _, _, _, infos, active in task_rollout(run.load_model(device="cpu"), vec_env, seed):
         for k in np.flatnonzero(active):
             goals[k] = float(infos[k]["task"]["goal_velocity"])
             velocities[k].append(float(infos[k]["x_velocity"]))
-        active &= ~dones
     vec_env.close()
     mean_velocity = np.array([np.mean(v[RUN_UP:]) for v in velocities])
     slope, intercept = np.polyfit(goals, mean_velocity, 1)

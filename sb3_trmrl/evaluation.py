@@ -6,7 +6,7 @@ import copy
 import importlib
 import json
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -20,7 +20,15 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize, 
 
 from sb3_trmrl.envs.tasks import SPLITS, check_choice, check_positive_int
 
-__all__ = ["MetaEvalCallback", "MetaEvalResult", "check_env_id", "evaluate_meta", "make_eval_vec_env", "spread_indices"]
+__all__ = [
+    "MetaEvalCallback",
+    "MetaEvalResult",
+    "check_env_id",
+    "evaluate_meta",
+    "make_eval_vec_env",
+    "spread_indices",
+    "task_rollout",
+]
 
 
 @dataclass
@@ -222,6 +230,33 @@ def evaluate_meta(
     return result
 
 
+def task_rollout(
+    model: BaseAlgorithm, vec_env: VecEnv, seed: int = 0, deterministic: bool = True
+) -> Iterator[tuple[Any, np.ndarray, np.ndarray, list[dict[str, Any]], np.ndarray]]:
+    """
+    Play one trial per env of ``vec_env`` (one env per task, :func:`make_eval_vec_env`) with frozen parameters,
+    carrying a recurrent model's state, until every env has finished its trial: the loop of :func:`evaluate_meta`.
+
+    :param model: the trained model
+    :param vec_env: the tasks' envs (with frozen normalisation, if any)
+    :param seed: env seed (task k gets ``seed + k``); the envs are reset on the first ``next``
+    :param deterministic: mean actions
+    :return: per step, the observation the actions were taken on, then the step's rewards, dones and infos, and
+        which envs were still in their trial before the step (a copy; an env leaves after its done)
+    """
+    vec_env.seed(seed)
+    obs = vec_env.reset()
+    active = np.ones(vec_env.num_envs, dtype=bool)
+    state, episode_start = None, np.ones(vec_env.num_envs, dtype=bool)
+    while active.any():
+        actions, state = model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)  # type: ignore[arg-type]
+        next_obs, rewards, dones, infos = vec_env.step(actions)
+        episode_start = dones
+        yield obs, rewards, dones, infos, active.copy()
+        active &= ~dones
+        obs = next_obs
+
+
 def _run_trials(
     model: BaseAlgorithm,
     vec_env: VecEnv,
@@ -234,30 +269,19 @@ def _run_trials(
     record_features: bool,
 ) -> MetaEvalResult:
     n_tasks = vec_env.num_envs
-    vec_env.seed(seed)
-    obs = vec_env.reset()
-    active = np.ones(n_tasks, dtype=bool)
     step_rewards: list[np.ndarray] = []
     final_infos: list[dict[str, Any]] = [{} for _ in range(n_tasks)]
-    task_descriptions = [info["task"] for info in tasks_env.reset_infos]
     features, feature_tasks = [], []
-    state, episode_start = None, np.ones(n_tasks, dtype=bool)
-    while active.any():
+    task_descriptions: list[dict[str, Any]] = []
+    for obs, rewards, dones, infos, active in task_rollout(model, vec_env, seed, deterministic):
+        if not task_descriptions:  # the rollout's reset has run; no trial ends on its first step
+            task_descriptions = [info["task"] for info in tasks_env.reset_infos]
         if record_features:
             features.append(_current_features(model, obs)[active])
             feature_tasks.append(np.flatnonzero(active))
-        actions, state = model.predict(
-            obs,  # type: ignore[arg-type]
-            state=state,
-            episode_start=episode_start,
-            deterministic=deterministic,
-        )
-        obs, rewards, dones, infos = vec_env.step(actions)
-        episode_start = dones
         step_rewards.append(np.where(active, rewards, np.nan))  # raw rewards: a frozen VecNormalize leaves them
         for k in np.flatnonzero(active & dones):
             final_infos[k] = infos[k]
-            active[k] = False
     vec_env.close()
     return _summarise(
         env_id, split, n_episodes, task_descriptions, final_infos, np.stack(step_rewards), features, feature_tasks
