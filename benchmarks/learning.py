@@ -254,6 +254,24 @@ def _wall_time(folder: Path) -> float:
     return total
 
 
+def summarize(methods: dict[str, Any]) -> dict[str, dict[str, float]]:
+    """
+    :param methods: a report's ``methods`` (per method: ``meta_test_returns`` and, optionally,
+        ``meta_test_success``, one list per seed, one value per episode index)
+    :return: per method, the seed mean of episode 1 and of all episodes (return, and success if any)
+    """
+    summary = {}
+    for method, entry in methods.items():
+        summary[method] = {
+            "episode_1_mean": float(np.mean([returns[0] for returns in entry["meta_test_returns"]])),
+            "episodes_mean": float(np.mean(entry["meta_test_returns"])),
+        }
+        if entry.get("meta_test_success"):
+            summary[method]["episode_1_success_mean"] = float(np.mean([s[0] for s in entry["meta_test_success"]]))
+            summary[method]["success_mean"] = float(np.mean(entry["meta_test_success"]))
+    return summary
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("env_id")
@@ -349,21 +367,7 @@ def main() -> None:
         "machine": f"{platform.machine()}, {th.get_num_threads()} torch threads, torch {th.__version__}, "
         f"sb3_trmrl {sb3_trmrl.__version__}",
         "methods": {m: {k: v for k, v in e.items() if v or k == "seeds"} for m, e in methods.items()},
-        "summary": {
-            m: {
-                "episode_1_mean": float(np.mean([r[0] for r in e["meta_test_returns"]])),
-                "episodes_mean": float(np.mean(e["meta_test_returns"])),
-                **(
-                    {
-                        "episode_1_success_mean": float(np.mean([r[0] for r in e["meta_test_success"]])),
-                        "success_mean": float(np.mean(e["meta_test_success"])),
-                    }
-                    if e["meta_test_success"]
-                    else {}
-                ),
-            }
-            for m, e in methods.items()
-        },
+        "summary": summarize(methods),
     }
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(json.dumps(report, indent=2))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import sys
 import zipfile
 from pathlib import Path
 from types import ModuleType
@@ -15,7 +16,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _script(name: str) -> ModuleType:
-    """A ``benchmarks/`` script imported as a module (they are not a package)."""
+    """A ``benchmarks/`` script imported as a module (they are not a package; as when run, they import each other)."""
+    if str(ROOT / "benchmarks") not in sys.path:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
     spec = importlib.util.spec_from_file_location(f"benchmark_{name}", ROOT / "benchmarks" / f"{name}.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
@@ -168,3 +171,41 @@ def test_velocity_tracking_reports_every_held_out_task(tmp_path: Path) -> None:
     assert result["top_speed"] == max(result["mean_velocity"]) and result["method"] == "trmrl"
     module.plot([result], tmp_path / "v.png", "test")
     assert (tmp_path / "v.png").stat().st_size > 0
+
+
+@pytest.fixture(scope="module")
+def merge() -> ModuleType:
+    return _script("merge_reports")
+
+
+def test_merge_reports_joins_seeds_and_keeps_each_methods_params(merge: ModuleType, tmp_path: Path) -> None:
+    trmrl = _report([[-150.0, -100.0], [-50.0, -60.0]], params={"n_envs": 20}, wall_time_s={"trmrl:0": 1.0})
+    trmrl["methods"].pop("mlp")
+    mlp = _report([[-1.0]], params={"n_envs": 20}, wall_time_s={"mlp:1": 2.0}, commands="python learning.py b")
+    mlp["methods"].pop("trmrl")
+    mlp["methods"]["mlp"]["seeds"] = [1]
+    rl2 = {**_report([[0.0]]), "params": {"n_envs": 20, "batch_size": 8000}}
+    rl2["methods"] = {"rl2": {"seeds": [0], "meta_test_returns": [[-90.0, -80.0]], "reward_per_step_first_seed": [1.0] * 4}}
+    report = merge.merge([("a.json", trmrl), ("b.json", mlp), ("c.json", rl2)])
+    assert report["methods"]["trmrl"]["seeds"] == [0, 1] and report["methods"]["mlp"]["seeds"] == [1]
+    assert report["methods"]["rl2"]["params"] == {"n_envs": 20, "batch_size": 8000}
+    assert report["methods"]["mlp"]["ood_returns"] == [[-500.0, -510.0]]
+    assert report["summary"]["trmrl"]["episode_1_mean"] == -100.0 and report["summary"]["rl2"]["episodes_mean"] == -85.0
+    assert report["wall_time_s"] == {"trmrl:0": 1.0, "mlp:1": 2.0} and report["merged_from"] == ["a.json", "b.json", "c.json"]
+    adaptation = merge.seed_adaptation(report)
+    assert adaptation["trmrl (2 seeds, std over seeds)"]["returns_per_episode"] == [-100.0, -80.0]
+    assert adaptation["trmrl (2 seeds, std over seeds)"]["returns_std_per_episode"] == [50.0, 20.0]
+    online = merge.first_seed_online(report)
+    assert online == {"rl2 (seed 0)": {"reward_per_step": [1.0, 1.0, 1.0, 1.0]}}  # 2 of 2 episodes shown
+
+
+def test_merge_reports_refuses_tables_that_do_not_join(merge: ModuleType) -> None:
+    base = _report([[-150.0]], params={"n_envs": 20})
+    with pytest.raises(SystemExit, match=r"b.json has budget_steps 5000000, a.json has 2000000"):
+        merge.merge([("a.json", base), ("b.json", _report([[-1.0]], budget=5_000_000, params={"n_envs": 20}))])
+    with pytest.raises(SystemExit, match=r"trmrl seed 0 appears twice"):
+        merge.merge([("a.json", base), ("b.json", base)])
+    other = _report([[-1.0]])
+    other["methods"]["trmrl"]["seeds"] = [5]
+    with pytest.raises(SystemExit, match=r"trmrl has params \{\} in b.json but \{'n_envs': 20\} in a.json"):
+        merge.merge([("a.json", base), ("b.json", other)])

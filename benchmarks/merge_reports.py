@@ -1,0 +1,133 @@
+"""Several ``learning.py`` reports of one env, budget and protocol as one report.
+
+A results table is often measured in pieces: the baselines in one ``learning.py`` call, a slow RL² run in
+another (with its own ``--params``), a late seed in a third, and the run folders of earlier pieces may be gone
+(they are not committed), so ``learning.py`` cannot rebuild the whole report from its runs. This script joins
+the pieces' per-seed results, as measured, into one JSON of the same layout (``methods``, ``summary``,
+``wall_time_s``, ``commands``), and redraws the two plots a report's numbers allow:
+
+- ``.adaptation.png``: return per episode index, the mean over seeds with the seeds' standard deviation as
+  error bars (``learning.py``'s plot pools tasks instead: its per-task returns are not in the reports);
+- ``.online.png``: each method's per-timestep reward curve of its first seed, first two episodes.
+
+Learning curves need the run folders: the merged report lists the pieces' ``.learning.png`` plots instead.
+
+A method's seeds must all come with the same ``params`` (one configuration per method), a (method, seed) pair
+may appear only once, and every piece must share env, budget, env kwargs and protocol.
+
+Usage:
+  python benchmarks/merge_reports.py benchmarks/results/halfcheetahvel_envs20.json \\
+      benchmarks/results/halfcheetahvel_envs20_mlp.json --output benchmarks/results/halfcheetahvel.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from learning import _mean_online_curves, summarize
+
+from sb3_trmrl.plots import plot_adaptation, plot_online_reward
+
+#: keys every piece must share
+SHARED = ("env_id", "budget_steps", "env_kwargs", "protocol")
+
+
+def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
+    """
+    :param pieces: ``(path, report)`` pairs, each report a ``learning.py`` JSON
+    :return: one report with every piece's methods and seeds, each method entry carrying its ``params``
+    :raises SystemExit: if the pieces differ in env, budget, env kwargs or protocol, a method's seeds come
+        with different params, or a (method, seed) pair appears twice
+    """
+    if not pieces:
+        raise SystemExit("Give at least one report to merge")
+    first_path, first = pieces[0]
+    methods: dict[str, dict[str, Any]] = {}
+    params: dict[str, tuple[str, dict[str, Any]]] = {}
+    wall_time: dict[str, float] = {}
+    for path, report in pieces:
+        for key in SHARED:
+            if report.get(key) != first.get(key):
+                raise SystemExit(f"{path} has {key} {report.get(key)!r}, {first_path} has {first.get(key)!r}: not one table")
+        for method, entry in report["methods"].items():
+            piece_params = report.get("params") or {}
+            if method in params and params[method][1] != piece_params:
+                raise SystemExit(
+                    f"{method} has params {piece_params!r} in {path} but {params[method][1]!r} in {params[method][0]}: "
+                    "one configuration per method"
+                )
+            params.setdefault(method, (path, piece_params))
+            merged = methods.setdefault(method, {"seeds": [], "params": piece_params})
+            for seed in entry["seeds"]:
+                if seed in merged["seeds"]:
+                    raise SystemExit(f"{method} seed {seed} appears twice ({path} and an earlier report)")
+            merged["seeds"].extend(entry["seeds"])
+            for key in ("meta_test_returns", "meta_test_success", "ood_returns", "metaworld_evaluation"):
+                if key in entry:
+                    merged.setdefault(key, []).extend(entry[key])
+            if "reward_per_step_first_seed" in entry:
+                merged.setdefault("reward_per_step_first_seed", entry["reward_per_step_first_seed"])
+        wall_time.update(report.get("wall_time_s", {}))
+    return {
+        **{key: first.get(key) for key in SHARED},
+        "commands": [report["commands"] for _, report in pieces if "commands" in report],
+        "merged_from": [path for path, _ in pieces],
+        "wall_time_s": wall_time,
+        "machine": sorted({report.get("machine", "") for _, report in pieces}),
+        "learning_curves": [str(Path(path).with_suffix(".learning.png")) for path, _ in pieces],
+        "methods": methods,
+        "summary": summarize(methods),
+    }
+
+
+def seed_adaptation(report: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Per method, its per-episode-index return: the mean over seeds, their standard deviation (and success)."""
+    curves = {}
+    for method, entry in report["methods"].items():
+        returns = np.array(entry["meta_test_returns"], dtype=np.float64)
+        n_seeds = len(returns)
+        success = entry.get("meta_test_success")
+        curves[f"{method} ({n_seeds} seed{'s' if n_seeds > 1 else ''}, std over seeds)"] = {
+            "n_episodes": returns.shape[1],
+            "returns_per_episode": returns.mean(axis=0).tolist(),
+            "returns_std_per_episode": returns.std(axis=0).tolist(),
+            "success_per_episode": np.mean(success, axis=0).tolist() if success else None,
+        }
+    return curves
+
+
+def first_seed_online(report: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Per method, its first seed's per-timestep reward over the first two episodes of the trial."""
+    firsts = {
+        method: [{"reward_per_step": entry["reward_per_step_first_seed"], "n_episodes": len(entry["meta_test_returns"][0])}]
+        for method, entry in report["methods"].items()
+        if "reward_per_step_first_seed" in entry
+    }
+    curves = _mean_online_curves(firsts)
+    return {
+        f"{method} (seed {report['methods'][method]['seeds'][0]})": curve
+        for method, curve in zip(firsts, curves.values(), strict=True)
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("reports", nargs="+", type=Path, help="learning.py JSON reports of one env, budget and protocol")
+    parser.add_argument("--output", type=Path, required=True)
+    args = parser.parse_args()
+    report = merge([(str(path), json.loads(path.read_text())) for path in args.reports])
+    report["commands"].append("python " + " ".join(sys.argv))
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(report, indent=2))
+    plot_adaptation(seed_adaptation(report), args.output.with_suffix(".adaptation.png"))
+    plot_online_reward(first_seed_online(report), args.output.with_suffix(".online.png"))
+    print(json.dumps(report["summary"], indent=2))
+
+
+if __name__ == "__main__":
+    main()
