@@ -9,6 +9,7 @@ import zipfile
 from pathlib import Path
 from types import ModuleType
 
+import numpy as np
 import pytest
 import yaml
 
@@ -209,3 +210,31 @@ def test_merge_reports_refuses_tables_that_do_not_join(merge: ModuleType) -> Non
     other["methods"]["trmrl"]["seeds"] = [5]
     with pytest.raises(SystemExit, match=r"trmrl has params \{\} in b.json but \{'n_envs': 20\} in a.json"):
         merge.merge([("a.json", base), ("b.json", other)])
+
+
+def test_episode_differences_are_paired_per_trial() -> None:
+    module = _script("episode_differences")
+    # trial-to-trial spread is large, the paired difference is exactly -2 in every trial: a zero-width interval
+    returns = np.array([[100.0, 98.0], [-50.0, -52.0], [7.0, 5.0]])
+    out = module.episode_differences(returns)
+    assert out["mean"] == [-2.0] and out["ci_low"] == out["ci_high"] == [-2.0]
+    noisy = module.episode_differences(np.array([[0.0, 1.0], [0.0, -1.0], [0.0, 3.0], [0.0, -3.0]]))
+    assert noisy["mean"] == [0.0] and noisy["ci_low"][0] < 0 < noisy["ci_high"][0]
+    with pytest.raises(ValueError, match=r"shape \(1, 2\)"):
+        module.episode_differences(np.array([[0.0, 1.0]]))
+
+
+@pytest.mark.mujoco
+def test_episode_differences_pool_every_seed_and_task(tmp_path: Path) -> None:
+    from sb3_trmrl.training import train
+
+    module = _script("episode_differences")
+    tiny = {"n_envs": 1, "n_steps": 40, "batch_size": 40, "n_epochs": 1}
+    _, run = train(
+        "TrMRL-HalfCheetahVel-v0", n_timesteps=40, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=tiny
+    )
+    result = module.run_differences(run.folder, n_tasks=2, eval_seeds=2)
+    assert result["eval_seeds"] == [0, module.SEED_STRIDE] and len(result["returns_per_episode_by_eval_seed"]) == 2
+    assert len(result["differences_from_episode_1"]["mean"]) == 5  # episodes 2-6 against 1
+    module.plot([result], tmp_path / "d.png", "test")
+    assert (tmp_path / "d.png").stat().st_size > 0
