@@ -66,7 +66,8 @@ def run_differences(folder: Path, n_tasks: int, eval_seeds: int) -> dict[str, An
     """
     run = Run.from_folder(folder)
     model = run.load_model(device="cpu")
-    rows, seed_means = [], []
+    rows: list[list[float]] = []
+    seed_means: list[list[float]] = []
     for index in range(eval_seeds):
         result = evaluate_meta(model, run.env_id, n_tasks=n_tasks, seed=index * SEED_STRIDE, **run.meta_test_kwargs())
         rows.extend(task["returns"] for task in result.per_task)
