@@ -358,6 +358,7 @@ def main() -> None:
         "env_id": args.env_id,
         "budget_steps": args.budget,
         "env_kwargs": env_kwargs,
+        **({"ood": ood} if ood is not None else {}),
         **({"params": params} if params else {}),
         "protocol": "20 held-out tasks x 6 sequential episodes, deterministic actions, frozen parameters, seed 0",
         "commands": "python "

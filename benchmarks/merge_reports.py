@@ -33,8 +33,43 @@ from learning import _mean_online_curves, summarize
 
 from sb3_trmrl.plots import plot_adaptation, plot_online_reward
 
-#: keys every piece must share
+#: keys every piece must share (``env_kwargs`` absent = none; ``ood``, which older reports lack, is checked
+#: where both pieces record it)
 SHARED = ("env_id", "budget_steps", "env_kwargs", "protocol")
+#: the per-seed lists of a method entry, one item per seed where present
+PER_SEED = ("meta_test_returns", "meta_test_success", "ood_returns", "metaworld_evaluation")
+
+
+def _shared(report: dict[str, Any], key: str) -> Any:
+    return report.get(key) or {} if key == "env_kwargs" else report.get(key)
+
+
+def _machines(report: dict[str, Any]) -> list[str]:
+    machine = report.get("machine", [])
+    return [machine] if isinstance(machine, str) else list(machine)
+
+
+def _check_same_table(piece: tuple[str, dict[str, Any]], first: tuple[str, dict[str, Any]]) -> None:
+    """:raises SystemExit: if ``piece`` and ``first`` differ in a :data:`SHARED` key or in ``ood``"""
+    (path, report), (first_path, first_report) = piece, first
+    for key in SHARED:
+        if _shared(report, key) != _shared(first_report, key):
+            raise SystemExit(
+                f"{path} has {key} {_shared(report, key)!r}, {first_path} has {_shared(first_report, key)!r}: not one table"
+            )
+    if "ood" in report and "ood" in first_report and report["ood"] != first_report["ood"]:
+        raise SystemExit(f"{path} has ood {report['ood']!r}, {first_path} has {first_report['ood']!r}: not one table")
+
+
+def _check_rows(methods: dict[str, dict[str, Any]]) -> None:
+    """:raises SystemExit: if a merged method has a per-seed list whose length is not its number of seeds"""
+    for method, merged in methods.items():
+        for key in PER_SEED:
+            if key in merged and len(merged[key]) != len(merged["seeds"]):
+                raise SystemExit(
+                    f"{method}: {len(merged[key])} {key} for {len(merged['seeds'])} seeds (a piece lacks them): "
+                    "its rows would not match its seeds"
+                )
 
 
 def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
@@ -51,11 +86,9 @@ def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
     params: dict[str, tuple[str, dict[str, Any]]] = {}
     wall_time: dict[str, float] = {}
     for path, report in pieces:
-        for key in SHARED:
-            if report.get(key) != first.get(key):
-                raise SystemExit(f"{path} has {key} {report.get(key)!r}, {first_path} has {first.get(key)!r}: not one table")
+        _check_same_table((path, report), (first_path, first))
         for method, entry in report["methods"].items():
-            piece_params = report.get("params") or {}
+            piece_params = entry.get("params", report.get("params") or {})
             if method in params and params[method][1] != piece_params:
                 raise SystemExit(
                     f"{method} has params {piece_params!r} in {path} but {params[method][1]!r} in {params[method][0]}: "
@@ -67,18 +100,23 @@ def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
                 if seed in merged["seeds"]:
                     raise SystemExit(f"{method} seed {seed} appears twice ({path} and an earlier report)")
             merged["seeds"].extend(entry["seeds"])
-            for key in ("meta_test_returns", "meta_test_success", "ood_returns", "metaworld_evaluation"):
+            for key in PER_SEED:
                 if key in entry:
                     merged.setdefault(key, []).extend(entry[key])
-            if "reward_per_step_first_seed" in entry:
-                merged.setdefault("reward_per_step_first_seed", entry["reward_per_step_first_seed"])
+            if "reward_per_step_first_seed" in entry and "reward_per_step_first_seed" not in merged:
+                merged["reward_per_step_first_seed"] = entry["reward_per_step_first_seed"]
+                merged["online_seed"] = entry.get("online_seed", entry["seeds"][0])
         wall_time.update(report.get("wall_time_s", {}))
+    _check_rows(methods)
+    all_params = [merged["params"] for merged in methods.values()]
     return {
-        **{key: first.get(key) for key in SHARED},
+        **{key: _shared(first, key) for key in SHARED},
+        **({"ood": first["ood"]} if "ood" in first else {}),
+        **({"params": all_params[0]} if all_params[0] and all(p == all_params[0] for p in all_params) else {}),
         "commands": [report["commands"] for _, report in pieces if "commands" in report],
         "merged_from": [path for path, _ in pieces],
         "wall_time_s": wall_time,
-        "machine": sorted({report.get("machine", "") for _, report in pieces}),
+        "machine": sorted({machine for _, report in pieces for machine in _machines(report)}),
         "learning_curves": [str(Path(path).with_suffix(".learning.png")) for path, _ in pieces],
         "methods": methods,
         "summary": summarize(methods),
@@ -110,7 +148,7 @@ def first_seed_online(report: dict[str, Any]) -> dict[str, dict[str, Any]]:
     }
     curves = _mean_online_curves(firsts)
     return {
-        f"{method} (seed {report['methods'][method]['seeds'][0]})": curve
+        f"{method} (seed {report['methods'][method]['online_seed']})": curve
         for method, curve in zip(firsts, curves.values(), strict=True)
     }
 

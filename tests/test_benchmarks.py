@@ -198,6 +198,11 @@ def test_merge_reports_joins_seeds_and_keeps_each_methods_params(merge: ModuleTy
     assert adaptation["trmrl (2 seeds, std over seeds)"]["returns_std_per_episode"] == [50.0, 20.0]
     online = merge.first_seed_online(report)
     assert online == {"rl2 (seed 0)": {"reward_per_step": [1.0, 1.0, 1.0, 1.0]}}  # 2 of 2 episodes shown
+    # a merged report merges again (its methods carry their params; one table-wide params when they agree)
+    again = merge.merge([("m.json", report), ("d.json", {**_report([[3.0, 4.0]]), "methods": {}})])
+    assert again["methods"]["rl2"]["params"] == {"n_envs": 20, "batch_size": 8000} and "params" not in again
+    same = merge.merge([("a.json", trmrl), ("b.json", mlp)])
+    assert same["params"] == {"n_envs": 20} and same["machine"] == []
 
 
 def test_merge_reports_refuses_tables_that_do_not_join(merge: ModuleType) -> None:
@@ -207,21 +212,36 @@ def test_merge_reports_refuses_tables_that_do_not_join(merge: ModuleType) -> Non
     with pytest.raises(SystemExit, match=r"trmrl seed 0 appears twice"):
         merge.merge([("a.json", base), ("b.json", base)])
     other = _report([[-1.0]])
-    other["methods"]["trmrl"]["seeds"] = [5]
+    other["methods"] = {"trmrl": {"seeds": [5], "meta_test_returns": [[-1.0]]}}
     with pytest.raises(SystemExit, match=r"trmrl has params \{\} in b.json but \{'n_envs': 20\} in a.json"):
         merge.merge([("a.json", base), ("b.json", other)])
+    # no env_kwargs key (older reports) is no env kwargs; OOD settings must agree where both record them
+    other["params"] = {"n_envs": 20}
+    merge.merge([("a.json", {**base, "env_kwargs": {}}), ("b.json", other)])
+    with pytest.raises(SystemExit, match=r"b.json has ood \{'velocity_range': \[3, 4\]\}"):
+        merge.merge([("a.json", {**base, "ood": {}}), ("b.json", {**other, "ood": {"velocity_range": [3, 4]}})])
+    # a piece without OOD returns would shift the OOD rows against the seeds
+    no_ood = _report([[-2.0]], params={"n_envs": 20})
+    no_ood["methods"] = {"mlp": {"seeds": [7], "meta_test_returns": [[-2.0, -2.0]]}}
+    with pytest.raises(SystemExit, match=r"mlp: 1 ood_returns for 2 seeds"):
+        merge.merge([("a.json", base), ("b.json", no_ood)])
 
 
-def test_episode_differences_are_paired_per_trial() -> None:
+def test_episode_differences_are_paired_and_clustered_by_task() -> None:
     module = _script("episode_differences")
-    # trial-to-trial spread is large, the paired difference is exactly -2 in every trial: a zero-width interval
-    returns = np.array([[100.0, 98.0], [-50.0, -52.0], [7.0, 5.0]])
+    # tasks spread widely, the paired difference is exactly -2 in every trial: a zero-width interval
+    returns = np.array([[[100.0, 98.0], [-50.0, -52.0], [7.0, 5.0]]])
     out = module.episode_differences(returns)
-    assert out["mean"] == [-2.0] and out["ci_low"] == out["ci_high"] == [-2.0]
-    noisy = module.episode_differences(np.array([[0.0, 1.0], [0.0, -1.0], [0.0, 3.0], [0.0, -3.0]]))
-    assert noisy["mean"] == [0.0] and noisy["ci_low"][0] < 0 < noisy["ci_high"][0]
-    with pytest.raises(ValueError, match=r"shape \(1, 2\)"):
-        module.episode_differences(np.array([[0.0, 1.0]]))
+    assert out["mean"] == [-2.0] and out["ci_low"] == out["ci_high"] == [-2.0] and out["n_tasks"] == 3
+    # per-task differences 1, -1, 3, -3: standard error sqrt(20 / 3) / 2 = 1.291, t(3) quantile 3.182
+    noisy = module.episode_differences(np.array([[[0.0, 1.0], [0.0, -1.0], [0.0, 3.0], [0.0, -3.0]]]))
+    assert noisy["mean"] == [0.0] and noisy["stderr"][0] == pytest.approx(1.2910, abs=1e-4)
+    assert noisy["ci_high"][0] == pytest.approx(3.1824 * 1.2910, abs=1e-3) == -noisy["ci_low"][0]
+    # two seeds of one task count once: their differences are averaged before the spread over tasks
+    seeds = np.array([[[0.0, 2.0], [0.0, 0.0]], [[0.0, 0.0], [0.0, 2.0]]])
+    assert module.episode_differences(seeds)["stderr"] == [0.0]
+    with pytest.raises(ValueError, match=r"shape \(1, 1, 2\)"):
+        module.episode_differences(np.array([[[0.0, 1.0]]]))
 
 
 @pytest.mark.mujoco
@@ -234,7 +254,10 @@ def test_episode_differences_pool_every_seed_and_task(tmp_path: Path) -> None:
         "TrMRL-HalfCheetahVel-v0", n_timesteps=40, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=tiny
     )
     result = module.run_differences(run.folder, n_tasks=2, eval_seeds=2)
-    assert result["eval_seeds"] == [0, module.SEED_STRIDE] and len(result["returns_per_episode_by_eval_seed"]) == 2
+    assert result["eval_seeds"] == [0, module.SEED_STRIDE] and np.shape(result["returns"]) == (2, 2, 6)
+    assert result["returns"][0] != result["returns"][1]  # the second seed gave new initial states
     assert len(result["differences_from_episode_1"]["mean"]) == 5  # episodes 2-6 against 1
     module.plot([result], tmp_path / "d.png", "test")
     assert (tmp_path / "d.png").stat().st_size > 0
+    with pytest.raises(ValueError, match="n_tasks must be in"):
+        module.run_differences(run.folder, n_tasks=module.SEED_STRIDE + 1, eval_seeds=1)
