@@ -49,16 +49,20 @@ def _machines(report: dict[str, Any]) -> list[str]:
     return [machine] if isinstance(machine, str) else list(machine)
 
 
-def _check_same_table(piece: tuple[str, dict[str, Any]], first: tuple[str, dict[str, Any]]) -> None:
-    """:raises SystemExit: if ``piece`` and ``first`` differ in a :data:`SHARED` key or in ``ood``"""
-    (path, report), (first_path, first_report) = piece, first
-    for key in SHARED:
-        if _shared(report, key) != _shared(first_report, key):
+def _check_same_table(pieces: list[tuple[str, dict[str, Any]]]) -> None:
+    """:raises SystemExit: if two pieces differ in a :data:`SHARED` key, or two that record ``ood`` in it"""
+    first_path, first = pieces[0]
+    with_ood = [(path, report) for path, report in pieces if "ood" in report]
+    for path, report in pieces:
+        for key in SHARED:
+            if _shared(report, key) != _shared(first, key):
+                raise SystemExit(
+                    f"{path} has {key} {_shared(report, key)!r}, {first_path} has {_shared(first, key)!r}: not one table"
+                )
+        if "ood" in report and report["ood"] != with_ood[0][1]["ood"]:
             raise SystemExit(
-                f"{path} has {key} {_shared(report, key)!r}, {first_path} has {_shared(first_report, key)!r}: not one table"
+                f"{path} has ood {report['ood']!r}, {with_ood[0][0]} has {with_ood[0][1]['ood']!r}: not one table"
             )
-    if "ood" in report and "ood" in first_report and report["ood"] != first_report["ood"]:
-        raise SystemExit(f"{path} has ood {report['ood']!r}, {first_path} has {first_report['ood']!r}: not one table")
 
 
 def _check_rows(methods: dict[str, dict[str, Any]]) -> None:
@@ -81,12 +85,12 @@ def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
     """
     if not pieces:
         raise SystemExit("Give at least one report to merge")
-    first_path, first = pieces[0]
+    _check_same_table(pieces)
+    first = pieces[0][1]
     methods: dict[str, dict[str, Any]] = {}
     params: dict[str, tuple[str, dict[str, Any]]] = {}
     wall_time: dict[str, float] = {}
     for path, report in pieces:
-        _check_same_table((path, report), (first_path, first))
         for method, entry in report["methods"].items():
             piece_params = entry.get("params", report.get("params") or {})
             if method in params and params[method][1] != piece_params:
@@ -111,7 +115,7 @@ def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
     all_params = [merged["params"] for merged in methods.values()]
     return {
         **{key: _shared(first, key) for key in SHARED},
-        **({"ood": first["ood"]} if "ood" in first else {}),
+        **next(({"ood": report["ood"]} for _, report in pieces if "ood" in report), {}),
         **({"params": all_params[0]} if all_params[0] and all(p == all_params[0] for p in all_params) else {}),
         "commands": [report["commands"] for _, report in pieces if "commands" in report],
         "merged_from": [path for path, _ in pieces],

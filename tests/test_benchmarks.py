@@ -220,6 +220,10 @@ def test_merge_reports_refuses_tables_that_do_not_join(merge: ModuleType) -> Non
     merge.merge([("a.json", {**base, "env_kwargs": {}}), ("b.json", other)])
     with pytest.raises(SystemExit, match=r"b.json has ood \{'velocity_range': \[3, 4\]\}"):
         merge.merge([("a.json", {**base, "ood": {}}), ("b.json", {**other, "ood": {"velocity_range": [3, 4]}})])
+    late = _report([[-1.0]], params={"n_envs": 20})
+    late["methods"] = {"oracle": {"seeds": [0], "meta_test_returns": [[-1.0]]}}
+    with pytest.raises(SystemExit, match=r"b.json has ood .* a.json has \{\}"):  # the first piece records none
+        merge.merge([("c.json", late), ("a.json", {**base, "ood": {}}), ("b.json", {**other, "ood": {"v": 1}})])
     # a piece without OOD returns would shift the OOD rows against the seeds
     no_ood = _report([[-2.0]], params={"n_envs": 20})
     no_ood["methods"] = {"mlp": {"seeds": [7], "meta_test_returns": [[-2.0, -2.0]]}}
