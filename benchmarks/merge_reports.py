@@ -13,7 +13,8 @@ the pieces' per-seed results, as measured, into one JSON of the same layout (``m
 Learning curves need the run folders: the merged report lists the pieces' ``.learning.png`` plots instead.
 
 A method's seeds must all come with the same ``params`` (one configuration per method), a (method, seed) pair
-may appear only once, and every piece must share env, budget, env kwargs and protocol.
+may appear only once, and every piece must share env, budget, env kwargs and protocol. ``REPORT:m1,m2`` takes
+only those methods of a report (e.g. a baseline kept from a report whose other runs are superseded).
 
 Usage:
   python benchmarks/merge_reports.py benchmarks/results/halfcheetahvel_envs20.json \\
@@ -127,6 +128,26 @@ def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
     }
 
 
+def read_piece(spec: str) -> tuple[str, dict[str, Any]]:
+    """
+    :param spec: ``path`` or ``path:method,method`` (only those methods of the report)
+    :return: ``(spec, report)``
+    :raises SystemExit: if a named method is not in the report
+    """
+    path, _, wanted = spec.partition(":")
+    report = json.loads(Path(path).read_text())
+    if wanted:
+        names = wanted.split(",")
+        missing = [name for name in names if name not in report["methods"]]
+        if missing:
+            raise SystemExit(f"{path} has no method {missing[0]!r} (it has {sorted(report['methods'])})")
+        report["methods"] = {name: report["methods"][name] for name in names}
+        report["wall_time_s"] = {
+            run: seconds for run, seconds in report.get("wall_time_s", {}).items() if run.split(":")[0] in names
+        }
+    return spec, report
+
+
 def seed_adaptation(report: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """Per method, its per-episode-index return: the mean over seeds, their standard deviation (and success)."""
     curves = {}
@@ -159,10 +180,14 @@ def first_seed_online(report: dict[str, Any]) -> dict[str, dict[str, Any]]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("reports", nargs="+", type=Path, help="learning.py JSON reports of one env, budget and protocol")
+    parser.add_argument(
+        "reports",
+        nargs="+",
+        help="learning.py JSON reports of one env, budget and protocol (REPORT:m1,m2: only those methods)",
+    )
     parser.add_argument("--output", type=Path, required=True)
     args = parser.parse_args()
-    report = merge([(str(path), json.loads(path.read_text())) for path in args.reports])
+    report = merge([read_piece(spec) for spec in args.reports])
     report["commands"].append("python " + " ".join(sys.argv))
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(report, indent=2))

@@ -2,10 +2,14 @@
 # The learning benchmarks of the README's results table, in the order they were run. Each line is
 # resumable: re-running it skips finished runs and continues interrupted ones from their checkpoints;
 # each line rewrites its JSON from every finished run it lists.
+#
+# The lines before "session 10" ran with the HalfCheetahVel entries of zoo_configs/ as of commit 0034ca5
+# (n_envs 8; RL² batch_size 3200): `git checkout 0034ca5 -- zoo_configs` before re-running them. Their
+# HalfCheetahVel table is benchmarks/results/halfcheetahvel_envs8.json (it was halfcheetahvel.json until then).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
-CHEETAH=(TrMRL-HalfCheetahVel-v0 --budget 2000000 --ood "velocity_range:(3,4)" --output benchmarks/results/halfcheetahvel.json)
+CHEETAH=(TrMRL-HalfCheetahVel-v0 --budget 2000000 --ood "velocity_range:(3,4)" --output benchmarks/results/halfcheetahvel_envs8.json)
 $PY benchmarks/learning.py TrMRL-PointGoal-v0 --budget 200000 --runs trmrl:0 mlp:0 --output benchmarks/results/pointgoal.json
 $PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0 mlp:0 oracle:0
 $PY benchmarks/learning.py "${CHEETAH[@]}" --runs trmrl:0,1 mlp:0,1 oracle:0
@@ -81,6 +85,14 @@ $PY benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --ood "veloc
 $PY benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --ood "velocity_range:(3,4)" --runs oracle:0 --params n_envs:20 --runs-folder benchmarks/runs_hcv_envs20 --output benchmarks/results/halfcheetahvel_envs20_oracle.json
 for s in 0 1 2; do $PY -m sb3_trmrl evaluate benchmarks/runs_hcv_envs20/trmrl/TrMRL-HalfCheetahVel-v0_$s/model.zip TrMRL-HalfCheetahVel-v0 --seed 1 --output /tmp/e$s.json; done  # -> halfcheetahvel_envs20.eval_seed1.json
 $PY benchmarks/velocity_tracking.py benchmarks/runs_hcv_envs20/trmrl/TrMRL-HalfCheetahVel-v0_{0,1,2} benchmarks/runs_hcv_envs20/oracle/TrMRL-HalfCheetahVel-v0_0 benchmarks/runs_hcv_std1/trmrl/TrMRL-HalfCheetahVel-v0_0 benchmarks/runs_hcv_ent/trmrl/TrMRL-HalfCheetahVel-v0_0 benchmarks/runs_hcv_g98/oracle/TrMRL-HalfCheetahVel-v0_0 --output benchmarks/results/halfcheetahvel_variants.velocity.json
-$PY benchmarks/compare_variants.py "ppo.yml=benchmarks/results/halfcheetahvel.json" "init_std 1.0=benchmarks/results/halfcheetahvel_std1.json" "ent_coef 0.005=benchmarks/results/halfcheetahvel_ent.json" "n_envs 20=benchmarks/results/halfcheetahvel_envs20.json" --output benchmarks/results/halfcheetahvel.variants.png
+$PY benchmarks/compare_variants.py "ppo.yml=benchmarks/results/halfcheetahvel_envs8.json" "init_std 1.0=benchmarks/results/halfcheetahvel_std1.json" "ent_coef 0.005=benchmarks/results/halfcheetahvel_ent.json" "n_envs 20=benchmarks/results/halfcheetahvel_envs20.json" --output benchmarks/results/halfcheetahvel.variants.png
 $PY benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --ood "velocity_range:(3,4)" --runs mlp:0 --params n_envs:20 --runs-folder benchmarks/runs_hcv_envs20 --output benchmarks/results/halfcheetahvel_envs20_mlp.json
 $PY benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --ood "velocity_range:(3,4)" --runs oracle:0,1 --params n_envs:20 --runs-folder benchmarks/runs_hcv_envs20 --output benchmarks/results/halfcheetahvel_envs20_oracle.json
+# session 10: ppo.yml's HalfCheetahVel entry (and the baselines') moves to n_envs 20; RL² gets batch_size 8000,
+# the whole rollout as ppo_lstm.yml's rule says. The remaining seeds at 20 envs, then one table from the pieces
+# (session 9's run folders were gone, so learning.py could not rebuild it from runs):
+ENVS20=(TrMRL-HalfCheetahVel-v0 --budget 2000000 --ood "velocity_range:(3,4)" --runs-folder benchmarks/runs_hcv_envs20)
+$PY benchmarks/learning.py "${ENVS20[@]}" --runs rl2:0 --params n_envs:20 batch_size:8000 --output benchmarks/results/halfcheetahvel_envs20_rl2.json
+$PY benchmarks/learning.py "${ENVS20[@]}" --runs mlp:1,2 oracle:2 --params n_envs:20 --output benchmarks/results/halfcheetahvel_envs20_baselines.json
+$PY benchmarks/learning.py "${ENVS20[@]}" --runs trmrl:3 --params n_envs:20 --output benchmarks/results/halfcheetahvel_envs20_seed3.json
+$PY benchmarks/merge_reports.py benchmarks/results/halfcheetahvel_envs20{,_seed3,_oracle,_baselines,_mlp,_rl2}.json --output benchmarks/results/halfcheetahvel.json

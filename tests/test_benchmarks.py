@@ -265,3 +265,13 @@ def test_episode_differences_pool_every_seed_and_task(tmp_path: Path) -> None:
     assert (tmp_path / "d.png").stat().st_size > 0
     with pytest.raises(ValueError, match="n_tasks must be in"):
         module.run_differences(run.folder, n_tasks=module.SEED_STRIDE + 1, eval_seeds=1)
+
+
+def test_merge_reports_reads_only_the_named_methods(merge: ModuleType, tmp_path: Path) -> None:
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps(_report([[-1.0]], wall_time_s={"trmrl:0": 5.0, "mlp:0": 6.0})))
+    spec, report = merge.read_piece(f"{path}:mlp")
+    assert spec == f"{path}:mlp" and list(report["methods"]) == ["mlp"] and report["wall_time_s"] == {"mlp:0": 6.0}
+    assert list(merge.read_piece(str(path))[1]["methods"]) == ["trmrl", "mlp"]
+    with pytest.raises(SystemExit, match=r"has no method 'rl2'"):
+        merge.read_piece(f"{path}:mlp,rl2")
