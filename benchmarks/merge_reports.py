@@ -113,6 +113,11 @@ def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
                 merged["online_seed"] = entry.get("online_seed", entry["seeds"][0])
         wall_time.update(report.get("wall_time_s", {}))
     _check_rows(methods)
+    for merged in methods.values():  # seeds in ascending order, whatever the order of the pieces
+        order = sorted(range(len(merged["seeds"])), key=merged["seeds"].__getitem__)
+        for key in ("seeds", *PER_SEED):
+            if key in merged:
+                merged[key] = [merged[key][index] for index in order]
     all_params = [merged["params"] for merged in methods.values()]
     return {
         **{key: _shared(first, key) for key in SHARED},

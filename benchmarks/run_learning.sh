@@ -4,7 +4,7 @@
 # each line rewrites its JSON from every finished run it lists.
 #
 # The lines before "session 10" ran with the HalfCheetahVel entries of zoo_configs/ as of commit 0034ca5
-# (n_envs 8; RL² batch_size 3200): `git checkout 0034ca5 -- zoo_configs` before re-running them. Their
+# (n_envs 8 in ppo.yml, ppo_mlp.yml and ppo_oracle.yml): `git checkout 0034ca5 -- zoo_configs` before re-running them. Their
 # HalfCheetahVel table is benchmarks/results/halfcheetahvel_envs8.json (it was halfcheetahvel.json until then).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -88,11 +88,11 @@ $PY benchmarks/velocity_tracking.py benchmarks/runs_hcv_envs20/trmrl/TrMRL-HalfC
 $PY benchmarks/compare_variants.py "ppo.yml=benchmarks/results/halfcheetahvel_envs8.json" "init_std 1.0=benchmarks/results/halfcheetahvel_std1.json" "ent_coef 0.005=benchmarks/results/halfcheetahvel_ent.json" "n_envs 20=benchmarks/results/halfcheetahvel_envs20.json" --output benchmarks/results/halfcheetahvel.variants.png
 $PY benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --ood "velocity_range:(3,4)" --runs mlp:0 --params n_envs:20 --runs-folder benchmarks/runs_hcv_envs20 --output benchmarks/results/halfcheetahvel_envs20_mlp.json
 $PY benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --ood "velocity_range:(3,4)" --runs oracle:0,1 --params n_envs:20 --runs-folder benchmarks/runs_hcv_envs20 --output benchmarks/results/halfcheetahvel_envs20_oracle.json
-# session 10: ppo.yml's HalfCheetahVel entry (and the baselines') moves to n_envs 20; RL² gets batch_size 8000,
-# the whole rollout as ppo_lstm.yml's rule says. The remaining seeds at 20 envs, then one table from the pieces
+# session 10: ppo.yml's HalfCheetahVel entry (and the baselines') moves to n_envs 20; RL² was tried with 20 envs and
+# batch_size 8000 (the whole rollout) but keeps 8 envs (ppo_lstm.yml says why). The remaining seeds at 20 envs, then one table from the pieces
 # (session 9's run folders were gone, so learning.py could not rebuild it from runs):
 ENVS20=(TrMRL-HalfCheetahVel-v0 --budget 2000000 --ood "velocity_range:(3,4)" --runs-folder benchmarks/runs_hcv_envs20)
 $PY benchmarks/learning.py "${ENVS20[@]}" --runs rl2:0 --params n_envs:20 batch_size:8000 --output benchmarks/results/halfcheetahvel_envs20_rl2.json
 $PY benchmarks/learning.py "${ENVS20[@]}" --runs mlp:1,2 oracle:2 --params n_envs:20 --output benchmarks/results/halfcheetahvel_envs20_baselines.json
 $PY benchmarks/learning.py "${ENVS20[@]}" --runs trmrl:3 --params n_envs:20 --output benchmarks/results/halfcheetahvel_envs20_seed3.json
-$PY benchmarks/merge_reports.py benchmarks/results/halfcheetahvel_envs20{,_seed3,_oracle,_baselines,_mlp,_rl2}.json --output benchmarks/results/halfcheetahvel.json
+$PY benchmarks/merge_reports.py benchmarks/results/halfcheetahvel_envs20{,_seed3,_oracle,_baselines,_mlp}.json benchmarks/results/halfcheetahvel_envs8.json:rl2 --output benchmarks/results/halfcheetahvel.json

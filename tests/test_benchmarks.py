@@ -188,6 +188,11 @@ def test_merge_reports_joins_seeds_and_keeps_each_methods_params(merge: ModuleTy
     rl2 = {**_report([[0.0]]), "params": {"n_envs": 20, "batch_size": 8000}}
     rl2["methods"] = {"rl2": {"seeds": [0], "meta_test_returns": [[-90.0, -80.0]], "reward_per_step_first_seed": [1.0] * 4}}
     report = merge.merge([("a.json", trmrl), ("b.json", mlp), ("c.json", rl2)])
+    early = _report([[-7.0]], params={"n_envs": 20})
+    early["methods"] = {"mlp": {"seeds": [0], "meta_test_returns": [[-9.0, -9.0]], "ood_returns": [[-8.0, -8.0]]}}
+    joined = merge.merge([("b.json", mlp), ("e.json", early)])["methods"]["mlp"]
+    assert joined["seeds"] == [0, 1] and joined["meta_test_returns"] == [[-9.0, -9.0], [-200.0, -210.0]]  # rows follow seeds
+    assert joined["ood_returns"] == [[-8.0, -8.0], [-500.0, -510.0]]
     assert report["methods"]["trmrl"]["seeds"] == [0, 1] and report["methods"]["mlp"]["seeds"] == [1]
     assert report["methods"]["rl2"]["params"] == {"n_envs": 20, "batch_size": 8000}
     assert report["methods"]["mlp"]["ood_returns"] == [[-500.0, -510.0]]
