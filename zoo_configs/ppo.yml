@@ -19,7 +19,7 @@ TrMRL-PointGoal-v0:
 
 TrMRL-HalfCheetahVel-v0: &cheetah
   policy: TrMRLPolicy
-  n_envs: 8
+  n_envs: 20               # paper (20 tasks per iteration); with 8, 2 M steps learn in fewer seeds (README, Results)
   n_timesteps: !!float 2e6
   n_steps: 400             # one 2 x 200-step trial per env
   batch_size: 400
@@ -33,10 +33,12 @@ TrMRL-HalfCheetahVel-v0: &cheetah
 
 TrMRL-HalfCheetahDir-v0:
   <<: *cheetah
+  n_envs: 8                # measured with 8 (README, Results); 20 untested here
   policy_kwargs: "dict(preset='cpu', init_std=0.5, value_function='shared')"   # paper: shared value function
 
 TrMRL-AntDir-v0:
   <<: *cheetah
+  n_envs: 8                # measured with 8 (README, Results); 20 untested here
   gamma: 0.92              # paper
   policy_kwargs: "dict(preset='cpu', init_std=0.5, value_function='shared', output_weights_scale=0.01)"
 

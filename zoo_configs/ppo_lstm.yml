@@ -3,6 +3,9 @@
 # at trial ends, which are the gymnasium episode ends). Same settings and budgets as ppo.yml, except one minibatch
 # per epoch (batch_size = n_steps * n_envs): RecurrentPPO's per-minibatch cost is a Python loop over time, so this
 # is ~4x faster for it (728 vs 168 steps/s on HalfCheetahVel, benchmarks/results/throughput.json).
+# HalfCheetahVel keeps 8 envs (ppo.yml has 20): at 2 M steps RL² scored -166.8 on episode 1 with 20 envs and
+# batch_size 8000 (one seed, benchmarks/results/halfcheetahvel_envs20_rl2.json) against -130.0 and -122.1 with
+# these settings, so the baseline keeps its better configuration.
 
 
 TrMRL-PointGoal-v0:

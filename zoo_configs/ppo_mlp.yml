@@ -17,7 +17,7 @@ TrMRL-PointGoal-v0:
         state_only: true
 
 TrMRL-HalfCheetahVel-v0:
-  n_envs: 8
+  n_envs: 20
   n_timesteps: !!float 2e6
   n_steps: 400
   batch_size: 400
