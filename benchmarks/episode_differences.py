@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from sb3_trmrl.evaluation import evaluate_meta
+from sb3_trmrl.plots import save_with_side_legend
 from sb3_trmrl.training import Run
 
 #: evaluation seed s uses env seeds ``s * SEED_STRIDE + k`` (task k): no two trials share an env seed
@@ -109,12 +110,7 @@ def plot(results: list[dict[str, Any]], output: Path, title: str) -> None:
         axes.errorbar(episodes, mean, yerr=error, marker="o", capsize=3, label=result["label"])
     axes.set_xlabel("episode k in trial")
     axes.set_ylabel("return(k) - return(1), mean, 95 % interval over tasks")
-    axes.set_title(title, fontsize=9)
-    axes.grid(alpha=0.3)
-    axes.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
-    figure.tight_layout()
-    figure.savefig(output, dpi=120)
-    plt.close(figure)
+    save_with_side_legend(figure, axes, output, title)
 
 
 def main() -> None:

@@ -23,6 +23,7 @@ import numpy as np
 
 from sb3_trmrl.cli import key_values
 from sb3_trmrl.evaluation import _frozen_normalization, make_eval_vec_env, task_rollout
+from sb3_trmrl.plots import save_with_side_legend
 from sb3_trmrl.training import Run
 
 #: Steps of an episode before the velocity counts (the cheetah accelerates from rest).
@@ -88,12 +89,7 @@ def plot(results: list[dict[str, Any]], output: Path, title: str) -> None:
         axes.scatter(result["goal_velocity"], result["mean_velocity"], color=color, marker=marker, s=18, label=label)
     axes.set_xlabel("goal velocity v* (held-out task)")
     axes.set_ylabel(f"mean velocity, steps {RUN_UP + 1}-200")
-    axes.set_title(title, fontsize=9)
-    axes.grid(alpha=0.3)
-    axes.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
-    figure.tight_layout()
-    figure.savefig(output, dpi=120)
-    plt.close(figure)
+    save_with_side_legend(figure, axes, output, title)
 
 
 def main() -> None:

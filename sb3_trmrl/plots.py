@@ -17,6 +17,7 @@ __all__ = [
     "plot_online_reward",
     "plot_run",
     "plot_working_memory_pca",
+    "save_with_side_legend",
     "task_scalar",
 ]
 
@@ -31,6 +32,24 @@ def _pyplot() -> Any:
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save_with_side_legend(figure: Any, axes: Any, output: str | os.PathLike, title: str) -> None:
+    """
+    Finish a one-axes figure whose legend is too long to sit inside it: small title, grid, the legend to the
+    right of the axes; then write the PNG and close the figure.
+
+    :param figure: a matplotlib figure
+    :param axes: its axes
+    :param output: PNG path
+    :param title: the axes' title
+    """
+    axes.set_title(title, fontsize=9)
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    figure.tight_layout()
+    figure.savefig(output, dpi=120)
+    _pyplot().close(figure)
 
 
 def _read_progress(folder: Path) -> tuple[np.ndarray, np.ndarray]:

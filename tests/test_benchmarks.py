@@ -1,4 +1,4 @@
-"""benchmarks/learning.py's bookkeeping: which run folders count as trained to a budget."""
+"""The benchmarks/ scripts: learning.py's bookkeeping, the report tools (compare, merge) and the run readers."""
 
 from __future__ import annotations
 
@@ -157,16 +157,27 @@ def test_compare_variants_refuses_incomparable_reports(compare: ModuleType) -> N
         compare.variant_rows([("base", base)], "rl2")
 
 
-@pytest.mark.mujoco
-def test_velocity_tracking_reports_every_held_out_task(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def tiny_cheetah_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A finished (40-step) TrMRL-HalfCheetahVel-v0 run folder, for the scripts that read one."""
     from sb3_trmrl.training import train
 
-    module = _script("velocity_tracking")
     tiny = {"n_envs": 1, "n_steps": 40, "batch_size": 40, "n_epochs": 1}
     _, run = train(
-        "TrMRL-HalfCheetahVel-v0", n_timesteps=40, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=tiny
+        "TrMRL-HalfCheetahVel-v0",
+        n_timesteps=40,
+        log_folder=tmp_path_factory.mktemp("runs"),
+        progress_bar=False,
+        verbose=0,
+        overrides=tiny,
     )
-    result = module.velocity_tracking(run.folder, n_tasks=3, env_kwargs={"velocity_range": (3, 4)})
+    return Path(run.folder)
+
+
+@pytest.mark.mujoco
+def test_velocity_tracking_reports_every_held_out_task(tiny_cheetah_run: Path, tmp_path: Path) -> None:
+    module = _script("velocity_tracking")
+    result = module.velocity_tracking(tiny_cheetah_run, n_tasks=3, env_kwargs={"velocity_range": (3, 4)})
     assert len(result["goal_velocity"]) == len(result["mean_velocity"]) == 3
     assert all(3 <= goal <= 4 for goal in result["goal_velocity"])  # the OOD range reached the envs
     assert result["top_speed"] == max(result["mean_velocity"]) and result["method"] == "trmrl"
@@ -254,22 +265,16 @@ def test_episode_differences_are_paired_and_clustered_by_task() -> None:
 
 
 @pytest.mark.mujoco
-def test_episode_differences_pool_every_seed_and_task(tmp_path: Path) -> None:
-    from sb3_trmrl.training import train
-
+def test_episode_differences_pool_every_seed_and_task(tiny_cheetah_run: Path, tmp_path: Path) -> None:
     module = _script("episode_differences")
-    tiny = {"n_envs": 1, "n_steps": 40, "batch_size": 40, "n_epochs": 1}
-    _, run = train(
-        "TrMRL-HalfCheetahVel-v0", n_timesteps=40, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=tiny
-    )
-    result = module.run_differences(run.folder, n_tasks=2, eval_seeds=2)
+    result = module.run_differences(tiny_cheetah_run, n_tasks=2, eval_seeds=2)
     assert result["eval_seeds"] == [0, module.SEED_STRIDE] and np.shape(result["returns"]) == (2, 2, 6)
     assert result["returns"][0] != result["returns"][1]  # the second seed gave new initial states
     assert len(result["differences_from_episode_1"]["mean"]) == 5  # episodes 2-6 against 1
     module.plot([result], tmp_path / "d.png", "test")
     assert (tmp_path / "d.png").stat().st_size > 0
     with pytest.raises(ValueError, match="n_tasks must be in"):
-        module.run_differences(run.folder, n_tasks=module.SEED_STRIDE + 1, eval_seeds=1)
+        module.run_differences(tiny_cheetah_run, n_tasks=module.SEED_STRIDE + 1, eval_seeds=1)
 
 
 def test_merge_reports_reads_only_the_named_methods(merge: ModuleType, tmp_path: Path) -> None:
