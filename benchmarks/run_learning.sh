@@ -95,7 +95,8 @@ ENVS20=(TrMRL-HalfCheetahVel-v0 --budget 2000000 --ood "velocity_range:(3,4)" --
 $PY benchmarks/learning.py "${ENVS20[@]}" --runs rl2:0 --params n_envs:20 batch_size:8000 --output benchmarks/results/halfcheetahvel_envs20_rl2.json
 $PY benchmarks/learning.py "${ENVS20[@]}" --runs mlp:1,2 oracle:2 --params n_envs:20 --output benchmarks/results/halfcheetahvel_envs20_baselines.json
 $PY benchmarks/learning.py "${ENVS20[@]}" --runs trmrl:3 --params n_envs:20 --output benchmarks/results/halfcheetahvel_envs20_seed3.json
-$PY benchmarks/merge_reports.py benchmarks/results/halfcheetahvel_envs20{,_seed3,_oracle,_baselines,_mlp}.json benchmarks/results/halfcheetahvel_envs8.json:rl2 --output benchmarks/results/halfcheetahvel.json
+$PY benchmarks/learning.py "${ENVS20[@]}" --runs trmrl:4 --params n_envs:20 --output benchmarks/results/halfcheetahvel_envs20_seed4.json
+$PY benchmarks/merge_reports.py benchmarks/results/halfcheetahvel_envs20{,_seed3,_seed4,_oracle,_mlp,_baselines}.json benchmarks/results/halfcheetahvel_envs8.json:rl2 --output benchmarks/results/halfcheetahvel.json
 R=benchmarks/runs_hcv_envs20
 $PY benchmarks/episode_differences.py $R/trmrl/TrMRL-HalfCheetahVel-v0_3 $R/rl2/TrMRL-HalfCheetahVel-v0_0 $R/oracle/TrMRL-HalfCheetahVel-v0_2 $R/mlp/TrMRL-HalfCheetahVel-v0_1 --eval-seeds 20 --output benchmarks/results/halfcheetahvel_envs20.episode_differences.json
 $PY benchmarks/velocity_tracking.py $R/trmrl/TrMRL-HalfCheetahVel-v0_3 $R/oracle/TrMRL-HalfCheetahVel-v0_2 $R/rl2/TrMRL-HalfCheetahVel-v0_0 $R/mlp/TrMRL-HalfCheetahVel-v0_{1,2} --output benchmarks/results/halfcheetahvel_envs20.velocity.json
