@@ -82,6 +82,7 @@ def run_differences(folder: Path, n_tasks: int, eval_seeds: int) -> dict[str, An
     returns = np.array(trials, dtype=np.float64)
     return {
         "run": str(folder),
+        "env_id": run.env_id,
         "method": run.method,
         "seed": run.seed,
         "label": f"{run.method} seed {run.seed} ({Path(folder).resolve().parent.parent.name})",
@@ -141,7 +142,7 @@ def main() -> None:
         "runs": results,
     }
     args.output.write_text(json.dumps(report, indent=2) + "\n")
-    env_ids = sorted({Run.from_folder(folder).env_id for folder in args.runs})
+    env_ids = sorted({result["env_id"] for result in results})
     title = f"{', '.join(env_ids)}: later episodes against episode 1, {n_trials} trials per run"
     plot(results, args.output.with_suffix(".png"), title)
     print(f"Wrote {args.output} and {args.output.with_suffix('.png')}")

@@ -89,18 +89,18 @@ def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
     _check_same_table(pieces)
     first = pieces[0][1]
     methods: dict[str, dict[str, Any]] = {}
-    params: dict[str, tuple[str, dict[str, Any]]] = {}
+    origin: dict[str, str] = {}  # the piece each method's params came from
     wall_time: dict[str, float] = {}
     for path, report in pieces:
         for method, entry in report["methods"].items():
             piece_params = entry.get("params", report.get("params") or {})
-            if method in params and params[method][1] != piece_params:
+            merged = methods.setdefault(method, {"seeds": [], "params": piece_params})
+            origin.setdefault(method, path)
+            if merged["params"] != piece_params:
                 raise SystemExit(
-                    f"{method} has params {piece_params!r} in {path} but {params[method][1]!r} in {params[method][0]}: "
+                    f"{method} has params {piece_params!r} in {path} but {merged['params']!r} in {origin[method]}: "
                     "one configuration per method"
                 )
-            params.setdefault(method, (path, piece_params))
-            merged = methods.setdefault(method, {"seeds": [], "params": piece_params})
             for seed in entry["seeds"]:
                 if seed in merged["seeds"]:
                     raise SystemExit(f"{method} seed {seed} appears twice ({path} and an earlier report)")
