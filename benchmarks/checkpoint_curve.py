@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_trmrl.evaluation import evaluate_meta
+from sb3_trmrl.plots import pyplot
 from sb3_trmrl.training import Run
 
 
@@ -83,10 +84,7 @@ def evaluate_checkpoints(
 
 def plot(rows: list[dict[str, Any]], output: Path, title: str) -> None:
     """Episode-1 success (or return, for envs without success) against steps."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     has_success = all(row["success_per_episode"] is not None for row in rows)
     values = [row["success_per_episode"][0] if has_success else row["returns_per_episode"][0] for row in rows]

@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from sb3_trmrl.plots import pyplot
+
 
 def variant_rows(reports: list[tuple[str, dict[str, Any]]], method: str) -> list[dict[str, Any]]:
     """
@@ -88,10 +90,7 @@ def table(rows: list[dict[str, Any]], reference: dict[str, dict[str, float | Non
 
 def plot(rows: list[dict[str, Any]], reference: dict[str, dict[str, float | None]], output: Path, title: str) -> None:
     """Per-seed returns by variant (dots, seed mean as a bar), reference methods as dashed lines."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     panels = [("episode_1", "meta-test return, episode 1")]
     if all(row["ood_episode_1"] for row in rows):

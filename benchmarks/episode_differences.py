@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from sb3_trmrl.evaluation import evaluate_meta
-from sb3_trmrl.plots import save_with_side_legend
+from sb3_trmrl.plots import pyplot, save_with_side_legend
 from sb3_trmrl.training import Run
 
 #: evaluation seed s uses env seeds ``s * SEED_STRIDE + k`` (task k): no two trials share an env seed
@@ -96,10 +96,7 @@ def run_differences(folder: Path, n_tasks: int, eval_seeds: int) -> dict[str, An
 
 def plot(results: list[dict[str, Any]], output: Path, title: str) -> None:
     """Mean return(k) - return(1) per episode index k with its 95 % interval, one line per run."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     figure, axes = plt.subplots(figsize=(8.5, 4.5))
     axes.axhline(0.0, color="black", linewidth=1)

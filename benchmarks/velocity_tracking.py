@@ -23,7 +23,7 @@ import numpy as np
 
 from sb3_trmrl.cli import key_values
 from sb3_trmrl.evaluation import _frozen_normalization, make_eval_vec_env, task_rollout
-from sb3_trmrl.plots import save_with_side_legend
+from sb3_trmrl.plots import pyplot, save_with_side_legend
 from sb3_trmrl.training import Run
 
 #: Steps of an episode before the velocity counts (the cheetah accelerates from rest).
@@ -71,10 +71,7 @@ def velocity_tracking(folder: Path, n_tasks: int, env_kwargs: dict[str, Any], se
 
 def plot(results: list[dict[str, Any]], output: Path, title: str) -> None:
     """Mean velocity against goal velocity, one colour per method, the identity line as perfect tracking."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     methods = list(dict.fromkeys(result["method"] for result in results))
     figure, axes = plt.subplots(figsize=(8.5, 4.5))

@@ -17,12 +17,19 @@ __all__ = [
     "plot_online_reward",
     "plot_run",
     "plot_working_memory_pca",
+    "pyplot",
     "save_with_side_legend",
     "task_scalar",
 ]
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
+    """
+    ``matplotlib.pyplot`` on the file-only Agg backend (no display needed), with a clear error naming the
+    extra to install when matplotlib is missing.
+
+    :return: the ``matplotlib.pyplot`` module
+    """
     try:
         import matplotlib
     except ImportError as error:
@@ -49,7 +56,7 @@ def save_with_side_legend(figure: Any, axes: Any, output: str | os.PathLike, tit
     axes.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     figure.tight_layout()
     figure.savefig(output, dpi=120)
-    _pyplot().close(figure)
+    pyplot().close(figure)
 
 
 def _read_progress(folder: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -85,7 +92,7 @@ def plot_learning_curve(
     :param output: PNG path
     :param labels: one label per run (runs with the same label are seeds of one method)
     """
-    plt = _pyplot()
+    plt = pyplot()
     labels = list(labels) if labels is not None else [Path(run).name for run in runs]
     figure, (train_axis, test_axis) = plt.subplots(1, 2, figsize=(11, 4))
     for label in dict.fromkeys(labels):
@@ -125,7 +132,7 @@ def plot_adaptation(results: dict[str, dict[str, Any]], output: str | os.PathLik
     :param results: label -> ``MetaEvalResult.to_dict()``
     :param output: PNG path
     """
-    plt = _pyplot()
+    plt = pyplot()
     with_success = any(r.get("success_per_episode") is not None for r in results.values())
     figure, axes = plt.subplots(1, 2 if with_success else 1, figsize=(11 if with_success else 6, 4), squeeze=False)
     for label, result in results.items():
@@ -153,7 +160,7 @@ def plot_online_reward(results: dict[str, dict[str, Any]], output: str | os.Path
     :param output: PNG path
     :param reference: optional horizontal line (e.g. an oracle's mean step reward)
     """
-    plt = _pyplot()
+    plt = pyplot()
     figure, axis = plt.subplots(figsize=(10, 4))
     for label, result in results.items():
         curve = np.array([np.nan if v is None else v for v in result["reward_per_step"]], dtype=np.float64)
@@ -189,7 +196,7 @@ def plot_working_memory_pca(
     """
     from sklearn.decomposition import PCA
 
-    plt = _pyplot()
+    plt = pyplot()
     components = PCA(n_components=3).fit(features)
     points = components.transform(features)
     colours = np.asarray(task_values, dtype=np.float64)[feature_tasks]
