@@ -19,6 +19,7 @@ EXPECTED_IDS = {
     "TrMRL-PointGoal-v0",
     *MUJOCO_IDS,
     "TrMRL-ML1-Reach-v0",
+    "TrMRL-ML1-Reach-Fresh-v0",
     "TrMRL-ML1-Push-v0",
     "TrMRL-ML1-PickPlace-v0",
     "TrMRL-ML1-v0",

@@ -162,6 +162,31 @@ def test_ml1_fresh_train_goals():
     env.close()
 
 
+def test_fresh_reach_id_is_reach_with_its_measured_kwargs():
+    """TrMRL-ML1-Reach-Fresh-v0 bakes in the kwargs the fresh-goal results were measured with."""
+    kwargs = {"train_goals": "fresh", "episodes_per_trial": 1, "n_transitions": 20}
+    by_id, explicit = gym.make("TrMRL-ML1-Reach-Fresh-v0", episode_length=3), _make_reach(episode_length=3, **kwargs)
+    assert by_id.observation_space == explicit.observation_space and by_id.observation_space["transitions"].shape == (20, 45)
+    for env in (by_id, explicit):
+        env.action_space.seed(0)
+    for seed in (0, 1):
+        (obs_a, info_a), (obs_b, info_b) = by_id.reset(seed=seed), explicit.reset(seed=seed)
+        assert info_a["task"] == info_b["task"] and info_a["task"]["task_index"] is None
+        np.testing.assert_array_equal(obs_a["transitions"], obs_b["transitions"])
+        for _ in range(3):  # one 3-step episode is the whole trial
+            action = by_id.action_space.sample()
+            *_, terminated_a, _, _ = by_id.step(action)
+            *_, terminated_b, _, _ = explicit.step(action)
+        assert terminated_a and terminated_b
+    # Its held-out goals are ML1's, and the evaluator's trial length still overrides the id's one episode.
+    test_env = gym.make("TrMRL-ML1-Reach-Fresh-v0", split="test", task_index=4, episodes_per_trial=6)
+    listed = MetaWorldML1Env("reach-v3")
+    assert test_env.reset(seed=0)[1]["task"] == listed.task_sampler.describe(listed.task_sampler.tasks("test")[4])
+    assert test_env.get_wrapper_attr("episodes_per_trial") == 6
+    for env in (by_id, explicit, test_env):
+        env.close()
+
+
 def test_oracle_sees_fresh_goals():
     from sb3_trmrl.wrappers import TaskObservationWrapper
 

@@ -38,43 +38,64 @@ def test_every_registered_id_has_zoo_entries():
             assert entry["policy"] == "TrMRLPolicy"
 
 
-def test_fresh_goal_config_is_the_metaworld_entry_plus_its_deviations():
-    """ppo_ml1_fresh.yml repeats ppo.yml's MetaWorld settings (yaml anchors do not cross files): they must not drift."""
-    fresh = load_hyperparams(CONFIG_DIR / "ppo_ml1_fresh.yml", "TrMRL-ML1-Reach-v0")
+def test_fresh_reach_entry_is_the_metaworld_entry_at_its_measured_budget():
+    """The fresh-goal Reach id's deviations live in its registration, so its entry is Reach's at 2 M steps."""
+    fresh = load_hyperparams(CONFIG_DIR / "ppo.yml", "TrMRL-ML1-Reach-Fresh-v0")
     base = load_hyperparams(CONFIG_DIR / "ppo.yml", "TrMRL-ML1-Reach-v0")
-    assert fresh.pop("env_kwargs") == {"train_goals": "fresh", "episodes_per_trial": 1, "n_transitions": 20}
     assert fresh.pop("n_timesteps") == 2e6  # the budget it was measured at
     del base["n_timesteps"]
-    assert fresh == base
+    assert fresh == base and "env_kwargs" not in fresh
+
+
+# What a baseline config may set differently from ppo.yml's entry, and why (each file's header says so).
+_BASELINE_EXCEPTIONS = {
+    "ppo_lstm.yml": {"batch_size", "env_kwargs", "policy_kwargs"},  # one minibatch; one token, trial memory
+    "ppo_mlp.yml": {"policy_kwargs"},
+    "ppo_oracle.yml": {"policy_kwargs"},
+}
+
+
+@pytest.mark.parametrize("name", sorted(_BASELINE_EXCEPTIONS))
+def test_baseline_configs_cover_every_id_with_ppo_settings(name):
+    """A baseline is only comparable when it trains with the same PPO settings and budget as TrMRL."""
+    import sb3_trmrl
+
+    shared = (
+        "n_envs",
+        "n_timesteps",
+        "n_steps",
+        "batch_size",
+        "n_epochs",
+        "learning_rate",
+        "gamma",
+        "gae_lambda",
+        "clip_range",
+        "env_kwargs",
+    )
+    for env_id in sb3_trmrl.ENV_IDS:
+        ours, theirs = load_hyperparams(CONFIG_DIR / "ppo.yml", env_id), load_hyperparams(CONFIG_DIR / name, env_id)
+        for key in shared:
+            if key in _BASELINE_EXCEPTIONS[name] or (name == "ppo_lstm.yml" and env_id == "TrMRL-HalfCheetahVel-v0"):
+                continue  # RL² keeps 8 envs on HalfCheetahVel, its better setting (ppo_lstm.yml's header)
+            assert theirs.get(key) == ours.get(key), (name, env_id, key)
 
 
 @pytest.mark.metaworld
-def test_fresh_goal_config_trains_and_evaluates(tmp_path):
+def test_fresh_reach_id_trains_and_evaluates(tmp_path):
+    env_id = "TrMRL-ML1-Reach-Fresh-v0"
     model, run = train(
-        "TrMRL-ML1-Reach-v0",
-        conf_file=CONFIG_DIR / "ppo_ml1_fresh.yml",
+        env_id,
         n_timesteps=200,
         log_folder=tmp_path,
         progress_bar=False,
         overrides={"n_envs": 1, "n_steps": 100, "batch_size": 50, "n_epochs": 1},
     )
     assert model.observation_space[TRANSITIONS_KEY].shape[0] == 20
-    assert run.eval_env_kwargs() == {"train_goals": "fresh", "n_transitions": 20}  # the meta-test's own trial length
+    assert run.eval_env_kwargs() == {}  # the id carries its kwargs: nothing to repeat for evaluation
     out = tmp_path / "e.json"
-    main(
-        [
-            "evaluate",
-            str(run.folder / "model.zip"),
-            "TrMRL-ML1-Reach-v0",
-            "--n-tasks",
-            "1",
-            "--n-episodes",
-            "1",
-            "--output",
-            str(out),
-        ]
-    )
-    assert json.loads(out.read_text())["env_kwargs"] == {"train_goals": "fresh", "n_transitions": 20}
+    main(["evaluate", str(run.folder / "model.zip"), env_id, "--n-tasks", "1", "--n-episodes", "2", "--output", str(out)])
+    result = json.loads(out.read_text())
+    assert result["env_kwargs"] is None and len(result["success_per_episode"]) == 2
 
 
 def test_train_checkpoint_and_resume(tmp_path):

@@ -60,6 +60,15 @@ TrMRL-ML1-Reach-v0: &metaworld
   monitor_kwargs: "dict(info_keywords=('is_success',))"
   policy_kwargs: "dict(preset='paper_metaworld', init_std=1.0, output_weights_scale=0.01)"
 
+# ML1-Reach meta-trained to adapt to new goals (the id's defaults: a fresh goal per trial, a 20-transition
+# window, one episode per trial; two deviations, README "Fresh ML1 goals"), the MetaWorld setup that learns
+# here: 0.85 and 0.90 held-out success at 2 M steps (2 seeds; README, Results, ML1-Reach). Not comparable
+# with published ML1 numbers, which meta-train on ML1's 50 goals.
+TrMRL-ML1-Reach-Fresh-v0:
+  <<: *metaworld
+  n_timesteps: !!float 2e6
+  n_steps: 5000            # ten 500-step trials per env
+
 TrMRL-ML1-Push-v0:
   <<: *metaworld
 

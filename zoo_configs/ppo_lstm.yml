@@ -102,6 +102,27 @@ TrMRL-ML1-Reach-v0:
     - sb3_trmrl.wrappers.CurrentTokenWrapper
   policy_kwargs: "dict(lstm_hidden_size=256, ortho_init=False)"
 
+# Fresh goals, one episode per trial (the id's defaults): as ppo.yml, 2 M steps
+TrMRL-ML1-Reach-Fresh-v0:
+  n_envs: 4
+  n_timesteps: !!float 2e6
+  n_steps: 5000
+  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
+  n_epochs: 10
+  learning_rate: !!float 0.0003
+  gamma: 0.9
+  gae_lambda: 0.95
+  clip_range: 0.2
+  normalize: "dict(norm_obs=True, norm_reward=True)"
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
+  policy: MlpLstmPolicy
+  env_kwargs:
+    n_transitions: 1
+    memory: trial
+  env_wrapper:
+    - sb3_trmrl.wrappers.CurrentTokenWrapper
+  policy_kwargs: "dict(lstm_hidden_size=256, ortho_init=False)"
+
 TrMRL-ML1-Push-v0:
   n_envs: 4
   n_timesteps: !!float 5e6

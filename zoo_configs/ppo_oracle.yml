@@ -76,6 +76,23 @@ TrMRL-ML1-Reach-v0:
   env_wrapper:
     - sb3_trmrl.wrappers.TaskObservationWrapper
 
+# Fresh goals, one episode per trial (the id's defaults): as ppo.yml, 2 M steps
+TrMRL-ML1-Reach-Fresh-v0:
+  n_envs: 4
+  n_timesteps: !!float 2e6
+  n_steps: 5000
+  batch_size: 500
+  n_epochs: 10
+  learning_rate: !!float 0.0003
+  gamma: 0.9
+  gae_lambda: 0.95
+  clip_range: 0.2
+  normalize: "dict(norm_obs=True, norm_reward=True)"
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
+  policy: MlpPolicy
+  env_wrapper:
+    - sb3_trmrl.wrappers.TaskObservationWrapper
+
 TrMRL-ML1-Push-v0:
   n_envs: 4
   n_timesteps: !!float 5e6

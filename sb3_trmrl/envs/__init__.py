@@ -14,6 +14,15 @@ __all__ = ["ENV_IDS", "make_trial_env", "register_envs"]
 
 _MUJOCO = {"episodes_per_trial": 2, "episode_length": 200}
 _METAWORLD = {"episodes_per_trial": 10, "episode_length": 500}
+#: ML1-Reach meta-trained on a fresh goal per trial with a 20-transition window, one episode per trial: the
+#: MetaWorld setup that learns on a 2-core CPU (two deviations from the paper; README, "Fresh ML1 goals")
+_REACH_FRESH = {
+    **_METAWORLD,
+    "task_name": "reach-v3",
+    "train_goals": "fresh",
+    "episodes_per_trial": 1,
+    "n_transitions": 20,
+}
 
 #: env id -> (meta-task env class path, registration kwargs)
 ENV_IDS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -22,6 +31,7 @@ ENV_IDS: dict[str, tuple[str, dict[str, Any]]] = {
     "TrMRL-HalfCheetahDir-v0": ("sb3_trmrl.envs.mujoco:HalfCheetahDirEnv", _MUJOCO),
     "TrMRL-AntDir-v0": ("sb3_trmrl.envs.mujoco:AntDirEnv", _MUJOCO),
     "TrMRL-ML1-Reach-v0": ("sb3_trmrl.envs.metaworld:MetaWorldML1Env", {**_METAWORLD, "task_name": "reach-v3"}),
+    "TrMRL-ML1-Reach-Fresh-v0": ("sb3_trmrl.envs.metaworld:MetaWorldML1Env", _REACH_FRESH),
     "TrMRL-ML1-Push-v0": ("sb3_trmrl.envs.metaworld:MetaWorldML1Env", {**_METAWORLD, "task_name": "push-v3"}),
     "TrMRL-ML1-PickPlace-v0": ("sb3_trmrl.envs.metaworld:MetaWorldML1Env", {**_METAWORLD, "task_name": "pick-place-v3"}),
     "TrMRL-ML1-v0": ("sb3_trmrl.envs.metaworld:MetaWorldML1Env", _METAWORLD),
