@@ -17,6 +17,7 @@ import argparse
 import json
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
 from sb3_trmrl.evaluation import _frozen_normalization, make_eval_vec_env, task_rollout
@@ -60,6 +61,11 @@ def closest_approach(folder: str, split: str, n_tasks: int, seed: int = 0) -> di
     }
 
 
+def has_fresh_train_goals(run: Run) -> bool:
+    """Whether a run meta-trained on fresh goals: its env kwargs or its id's registered ones say so."""
+    return {**gym.spec(run.env_id).kwargs, **run.eval_env_kwargs()}.get("train_goals") == "fresh"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", help="run folder")
@@ -71,7 +77,7 @@ def main() -> None:
         "command": "python benchmarks/closest_approach.py "
         + " ".join([args.run, "--n-tasks", str(args.n_tasks), "--output", args.output]),
     }
-    fresh = Run.from_folder(args.run).eval_env_kwargs().get("train_goals") == "fresh"
+    fresh = has_fresh_train_goals(Run.from_folder(args.run))
     for split in ("test",) if fresh else ("train", "test"):  # fresh train goals: no fixed list to spread tasks over
         result = closest_approach(args.run, split, args.n_tasks)
         closest = np.array(result["closest_m"])

@@ -21,8 +21,6 @@ from typing import Any
 
 import numpy as np
 
-from sb3_trmrl.plots import pyplot
-
 
 def variant_rows(reports: list[tuple[str, dict[str, Any]]], method: str) -> list[dict[str, Any]]:
     """
@@ -90,6 +88,8 @@ def table(rows: list[dict[str, Any]], reference: dict[str, dict[str, float | Non
 
 def plot(rows: list[dict[str, Any]], reference: dict[str, dict[str, float | None]], output: Path, title: str) -> None:
     """Per-seed returns by variant (dots, seed mean as a bar), reference methods as dashed lines."""
+    from sb3_trmrl.plots import pyplot  # here, so that reading reports does not import torch and SB3
+
     plt = pyplot()
 
     panels = [("episode_1", "meta-test return, episode 1")]

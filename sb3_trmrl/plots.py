@@ -26,7 +26,8 @@ __all__ = [
 def pyplot() -> Any:
     """
     ``matplotlib.pyplot`` on the file-only Agg backend (no display needed), with a clear error naming the
-    extra to install when matplotlib is missing.
+    extra to install when matplotlib is missing. It sets the backend for the whole process, which in a
+    notebook or GUI session closes open figures and stops interactive display.
 
     :return: the ``matplotlib.pyplot`` module
     """

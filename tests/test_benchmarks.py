@@ -285,3 +285,16 @@ def test_merge_reports_reads_only_the_named_methods(merge: ModuleType, tmp_path:
     assert list(merge.read_piece(str(path))[1]["methods"]) == ["trmrl", "mlp"]
     with pytest.raises(SystemExit, match=r"has no method 'rl2'"):
         merge.read_piece(f"{path}:mlp,rl2")
+
+
+def test_closest_approach_knows_fresh_goal_runs_by_kwargs_or_id(tmp_path):
+    """A fresh-goal run has no fixed train goals to spread over, whether its kwargs or its id say fresh."""
+    from sb3_trmrl.training import Run
+
+    fresh = _script("closest_approach").has_fresh_train_goals
+    assert fresh(Run("TrMRL-ML1-Reach-Fresh-v0", "trmrl", "ppo", {}, 0, tmp_path))
+    assert fresh(Run("TrMRL-ML1-Reach-v0", "trmrl", "ppo", {"env_kwargs": {"train_goals": "fresh"}}, 0, tmp_path))
+    assert not fresh(Run("TrMRL-ML1-Reach-v0", "trmrl", "ppo", {}, 0, tmp_path))
+    assert not fresh(
+        Run("TrMRL-ML1-Reach-Fresh-v0", "trmrl", "ppo", {"env_kwargs": {"train_goals": "benchmark"}}, 0, tmp_path)
+    )

@@ -45,6 +45,7 @@ def _run_trial(env: gym.Env, seed: int) -> tuple[list[dict], bool]:
         ("TrMRL-ML1-Push-v0", {}, "push-v3"),
         ("TrMRL-ML1-PickPlace-v0", {}, "pick-place-v3"),
         ("TrMRL-ML1-v0", {"task_name": "door-open-v3"}, "door-open-v3"),
+        ("TrMRL-ML1-Reach-Fresh-v0", {}, "reach-v3"),
     ],
 )
 def test_ml1_ids_pass_checkers(env_id, kwargs, task_name):
@@ -52,8 +53,9 @@ def test_ml1_ids_pass_checkers(env_id, kwargs, task_name):
     sb3_check_env(env, warn=True)
     gym_check_env(env, skip_render_check=True)
     obs, info = env.reset(seed=0)
-    assert obs["transitions"].shape == (5, 45) and obs["transitions"].dtype == np.float32
-    assert obs["mask"].tolist() == [1.0, 0.0, 0.0, 0.0, 0.0]
+    n = 20 if env_id == "TrMRL-ML1-Reach-Fresh-v0" else 5  # the fresh-goal id's window
+    assert obs["transitions"].shape == (n, 45) and obs["transitions"].dtype == np.float32
+    assert obs["mask"].tolist() == [1.0] + [0.0] * (n - 1)
     assert info["task"]["task_name"] == task_name and info["task"]["split"] == "train"
     assert json.loads(json.dumps(info["task"])) == info["task"]
     env.close()
@@ -183,7 +185,7 @@ def test_fresh_reach_id_is_reach_with_its_measured_kwargs():
     listed = MetaWorldML1Env("reach-v3")
     assert test_env.reset(seed=0)[1]["task"] == listed.task_sampler.describe(listed.task_sampler.tasks("test")[4])
     assert test_env.get_wrapper_attr("episodes_per_trial") == 6
-    for env in (by_id, explicit, test_env):
+    for env in (by_id, explicit, test_env, listed):
         env.close()
 
 

@@ -14,7 +14,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_trmrl import TRANSITIONS_KEY
 from sb3_trmrl.cli import main
-from sb3_trmrl.training import CONFIG_DIR, load_hyperparams, train
+from sb3_trmrl.training import CONFIG_DIR, Run, load_hyperparams, train
 
 ENV_ID = "TrMRL-PointGoal-v0"
 TINY = {
@@ -47,17 +47,13 @@ def test_fresh_reach_entry_is_the_metaworld_entry_at_its_measured_budget():
     assert fresh == base and "env_kwargs" not in fresh
 
 
-# What a baseline config may set differently from ppo.yml's entry, and why (each file's header says so).
-_BASELINE_EXCEPTIONS = {
-    "ppo_lstm.yml": {"batch_size", "env_kwargs", "policy_kwargs"},  # one minibatch; one token, trial memory
-    "ppo_mlp.yml": {"policy_kwargs"},
-    "ppo_oracle.yml": {"policy_kwargs"},
-}
-
-
-@pytest.mark.parametrize("name", sorted(_BASELINE_EXCEPTIONS))
+@pytest.mark.parametrize("name", ["ppo_lstm.yml", "ppo_mlp.yml", "ppo_oracle.yml"])
 def test_baseline_configs_cover_every_id_with_ppo_settings(name):
-    """A baseline is only comparable when it trains with the same PPO settings and budget as TrMRL."""
+    """
+    A baseline is only comparable when it trains with the same PPO settings, budget and env as TrMRL; RL²'s
+    differences are the ones its file's header gives (one token with memory across the trial, the whole
+    rollout as one minibatch, 8 envs on HalfCheetahVel).
+    """
     import sb3_trmrl
 
     shared = (
@@ -71,13 +67,25 @@ def test_baseline_configs_cover_every_id_with_ppo_settings(name):
         "gae_lambda",
         "clip_range",
         "env_kwargs",
+        "monitor_kwargs",
     )
     for env_id in sb3_trmrl.ENV_IDS:
         ours, theirs = load_hyperparams(CONFIG_DIR / "ppo.yml", env_id), load_hyperparams(CONFIG_DIR / name, env_id)
+        if name == "ppo_lstm.yml":
+            assert theirs.pop("batch_size") == theirs["n_steps"] * theirs["n_envs"]
+            assert theirs.pop("env_kwargs") == {**(ours.pop("env_kwargs", None) or {}), "n_transitions": 1, "memory": "trial"}
+            ours.pop("batch_size")
+            if env_id == "TrMRL-HalfCheetahVel-v0":
+                assert theirs.pop("n_envs") == 8 and ours.pop("n_envs") == 20
         for key in shared:
-            if key in _BASELINE_EXCEPTIONS[name] or (name == "ppo_lstm.yml" and env_id == "TrMRL-HalfCheetahVel-v0"):
-                continue  # RL² keeps 8 envs on HalfCheetahVel, its better setting (ppo_lstm.yml's header)
             assert theirs.get(key) == ours.get(key), (name, env_id, key)
+
+
+def test_eval_env_kwargs_leave_the_trial_settings_to_the_evaluation(tmp_path):
+    """A run trained with one episode per trial is still meta-tested over the protocol's episodes."""
+    kwargs = {"train_goals": "fresh", "episodes_per_trial": 1, "n_transitions": 20, "split": "train", "task_index": 2}
+    run = Run("TrMRL-ML1-Reach-v0", "trmrl", "ppo", {"env_kwargs": kwargs}, 0, tmp_path)
+    assert run.eval_env_kwargs() == {"train_goals": "fresh", "n_transitions": 20}
 
 
 @pytest.mark.metaworld

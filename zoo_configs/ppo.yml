@@ -2,7 +2,7 @@
 #   python -m rl_zoo3.train --algo ppo --env TrMRL-PointGoal-v0 --gym-packages sb3_trmrl --conf-file zoo_configs/ppo.yml
 #   sb3-trmrl train TrMRL-PointGoal-v0            (the same entries, plus checkpoints/resume/meta-evaluation)
 # Each MuJoCo/MetaWorld entry collects one trial per env per PPO iteration (n_steps = trial length), as the
-# paper's sampler does. Budgets and what each entry was checked on: README, "Zoo configs".
+# paper's sampler does, except TrMRL-ML1-Reach-Fresh-v0 (ten one-episode trials). Budgets and what each entry was checked on: README, "Zoo configs".
 # The paper's own settings, mapped as closely as stock PPO allows, are in ppo_paper.yml.
 
 TrMRL-PointGoal-v0:

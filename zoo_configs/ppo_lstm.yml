@@ -102,7 +102,9 @@ TrMRL-ML1-Reach-v0:
     - sb3_trmrl.wrappers.CurrentTokenWrapper
   policy_kwargs: "dict(lstm_hidden_size=256, ortho_init=False)"
 
-# Fresh goals, one episode per trial (the id's defaults): as ppo.yml, 2 M steps
+# Fresh goals, one episode per trial (the id's defaults): as ppo.yml, 2 M steps. With one-episode trials the
+# LSTM is reset every episode in training, so it has no memory across episodes to carry into the meta-test's
+# 6-episode trials: only its episode 1 is comparable there.
 TrMRL-ML1-Reach-Fresh-v0:
   n_envs: 4
   n_timesteps: !!float 2e6

@@ -62,10 +62,10 @@ TrMRL-ML1-Reach-v0: &metaworld
   monitor_kwargs: "dict(info_keywords=('is_success',))"
   policy_kwargs: "dict(preset='paper_metaworld', init_std=1.0, value_function='current_token', output_weights_scale=0.01, optimizer_class=th.optim.AdamW, optimizer_kwargs=dict(weight_decay=0.01, eps=1e-8))"
 
-# The paper's settings on the fresh-goal Reach id (its defaults are two deviations: fresh goals, N = 20; one
-# episode per trial, so one rollout holds ten trials)
+# The paper's settings on the fresh-goal Reach id (its defaults are two deviations: fresh goals, N = 20)
 TrMRL-ML1-Reach-Fresh-v0:
   <<: *metaworld
+  n_steps: 500             # one trial: the id's one episode x 500 steps
 
 TrMRL-ML1-Push-v0:
   <<: *metaworld
