@@ -65,6 +65,21 @@ def test_zoo_train_enjoy_and_record_video(tmp_path):
     assert list((tmp_path / "videos").glob("*.mp4"))
 
 
+@pytest.mark.metaworld
+def test_zoo_evaluates_the_fresh_reach_id_without_eval_env_kwargs(tmp_path):
+    """The zoo builds its evaluation env without yaml env_kwargs; the id's registered ones still reach it."""
+    pytest.importorskip("metaworld")
+    out = _run(
+        "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "TrMRL-ML1-Reach-Fresh-v0", "--gym-packages", "sb3_trmrl",
+        "--conf-file", str(ROOT / "zoo_configs" / "ppo.yml"), "-n", "200", "-f", "logs", "--seed", "0",
+        "--eval-freq", "200", "--eval-episodes", "1", "-params", "n_envs:1", "n_steps:200", "batch_size:100", "n_epochs:1",
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert "Eval num_timesteps=200" in out
+    model = PPO.load(tmp_path / "logs" / "ppo" / "TrMRL-ML1-Reach-Fresh-v0_1" / "TrMRL-ML1-Reach-Fresh-v0.zip")
+    assert model.observation_space["transitions"].shape == (20, 45)
+
+
 def test_zoo_optimize_with_journal_storage(tmp_path):
     optuna = pytest.importorskip("optuna")
     # A journal-file study with one enqueued small trial: the zoo loads it (same --study-name) and runs it first.
