@@ -6,6 +6,10 @@ protocol (``evaluate_meta``: 20 held-out tasks × 6 episodes, deterministic, see
 env kwargs, so that a single checkpoint's number can be read against its neighbours'. Writes one JSON and, for two
 checkpoints or more, a PNG (episode-1 success, or return for envs without success, against steps).
 
+``--split train`` runs the same protocol on training-distribution tasks instead (for a fresh-goal ML1 run, goals
+drawn fresh from the train distribution, never the held-out ones): a validation curve to select a checkpoint by
+without looking at the held-out tasks.
+
 Usage:
   python benchmarks/checkpoint_curve.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_0 \\
       --from-steps 1000000 --output benchmarks/results/ml1_reach_fresh_n20.checkpoints.json
@@ -48,14 +52,15 @@ def checkpoints(folder: Path, from_steps: int = 0, to_steps: int | None = None) 
 
 
 def evaluate_checkpoints(
-    folder: Path, steps_and_paths: list[tuple[int, Path]], n_tasks: int, n_episodes: int, seed: int
+    folder: Path, steps_and_paths: list[tuple[int, Path]], n_tasks: int, n_episodes: int, seed: int, split: str = "test"
 ) -> list[dict[str, Any]]:
     """
     :param folder: the run folder
     :param steps_and_paths: the checkpoints to evaluate (:func:`checkpoints`)
-    :param n_tasks: held-out tasks
+    :param n_tasks: tasks of the split
     :param n_episodes: sequential episodes per task
     :param seed: the meta-test's seed
+    :param split: ``"test"`` (held-out tasks) or ``"train"`` (validation on the training distribution)
     :return: per checkpoint, its steps, per-episode returns and successes, and the evaluation's wall time
     """
     run = Run.from_folder(folder)
@@ -67,6 +72,7 @@ def evaluate_checkpoints(
             run.env_id,
             n_tasks=n_tasks,
             n_episodes=n_episodes,
+            split=split,
             seed=seed,
             **run.meta_test_kwargs(path),
         )
@@ -82,7 +88,7 @@ def evaluate_checkpoints(
     return rows
 
 
-def plot(rows: list[dict[str, Any]], output: Path, title: str) -> None:
+def plot(rows: list[dict[str, Any]], output: Path, title: str, split: str = "test") -> None:
     """Episode-1 success (or return, for envs without success) against steps."""
     plt = pyplot()
 
@@ -91,7 +97,8 @@ def plot(rows: list[dict[str, Any]], output: Path, title: str) -> None:
     figure, axes = plt.subplots(figsize=(6, 3.5))
     axes.plot([row["steps"] for row in rows], values, marker="o")
     axes.set_xlabel("env steps")
-    axes.set_ylabel("held-out success, episode 1" if has_success else "held-out return, episode 1")
+    which = "held-out" if split == "test" else "train-split"
+    axes.set_ylabel(f"{which} success, episode 1" if has_success else f"{which} return, episode 1")
     if has_success:
         axes.set_ylim(-0.02, 1.02)
     axes.set_title(title, fontsize=9)
@@ -109,17 +116,25 @@ def main() -> None:
     parser.add_argument("--n-tasks", type=int, default=20)
     parser.add_argument("--n-episodes", type=int, default=6)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--split", choices=("test", "train"), default="test", help="train: a validation curve")
     parser.add_argument("--output", type=Path, required=True, help="a .json file; the plot goes next to it as .png")
     args = parser.parse_args()
     run = Run.from_folder(args.folder)
     rows = evaluate_checkpoints(
-        args.folder, checkpoints(args.folder, args.from_steps, args.to_steps), args.n_tasks, args.n_episodes, args.seed
+        args.folder,
+        checkpoints(args.folder, args.from_steps, args.to_steps),
+        args.n_tasks,
+        args.n_episodes,
+        args.seed,
+        args.split,
     )
     report = {
         "run": str(args.folder),
         "env_id": run.env_id,
         "env_kwargs": run.eval_env_kwargs(),
-        "protocol": f"{args.n_tasks} held-out tasks x {args.n_episodes} sequential episodes, deterministic actions, "
+        "split": args.split,
+        "protocol": f"{args.n_tasks} {'held-out' if args.split == 'test' else 'train-split'} tasks x {args.n_episodes}"
+        " sequential episodes, deterministic actions, "
         f"frozen parameters, seed {args.seed}; each checkpoint with its own VecNormalize stats",
         "command": "python " + " ".join(sys.argv),
         "checkpoints": rows,
@@ -128,7 +143,12 @@ def main() -> None:
     if len(rows) < 2:  # one point is no curve
         print(f"Wrote {args.output}")
         return
-    plot(rows, args.output.with_suffix(".png"), f"{run.env_id} {run.eval_env_kwargs()}, {run.method} seed {run.seed}")
+    plot(
+        rows,
+        args.output.with_suffix(".png"),
+        f"{run.env_id} {run.eval_env_kwargs()}, {run.method} seed {run.seed}",
+        args.split,
+    )
     print(f"Wrote {args.output} and {args.output.with_suffix('.png')}")
 
 

@@ -7,7 +7,7 @@ import json
 import sys
 import zipfile
 from pathlib import Path
-from types import ModuleType
+from types import ModuleType, SimpleNamespace
 
 import numpy as np
 import pytest
@@ -298,3 +298,21 @@ def test_closest_approach_knows_fresh_goal_runs_by_kwargs_or_id(tmp_path):
     assert not fresh(
         Run("TrMRL-ML1-Reach-Fresh-v0", "trmrl", "ppo", {"env_kwargs": {"train_goals": "benchmark"}}, 0, tmp_path)
     )
+
+
+@pytest.mark.mujoco
+def test_checkpoint_curve_validates_on_the_train_split(tiny_cheetah_run: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``--split train`` evaluates each checkpoint on training-distribution tasks, never the held-out ones."""
+    module = _script("checkpoint_curve")
+    seen: list[str] = []
+
+    def fake_evaluate_meta(model, env_id, *, split, **kwargs):  # type: ignore[no-untyped-def]
+        seen.append(split)
+        return SimpleNamespace(returns_per_episode=[1.0], success_per_episode=None)
+
+    monkeypatch.setattr(module, "evaluate_meta", fake_evaluate_meta)
+    checkpoint = [(40, tiny_cheetah_run / "model.zip")]
+    for split in ("train", "test"):
+        rows = module.evaluate_checkpoints(tiny_cheetah_run, checkpoint, n_tasks=2, n_episodes=1, seed=0, split=split)
+        assert rows[0]["steps"] == 40 and rows[0]["returns_per_episode"] == [1.0]
+    assert seen == ["train", "test"]
