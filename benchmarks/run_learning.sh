@@ -102,3 +102,14 @@ $PY benchmarks/episode_differences.py $R/trmrl/TrMRL-HalfCheetahVel-v0_3 $R/rl2/
 $PY benchmarks/velocity_tracking.py $R/trmrl/TrMRL-HalfCheetahVel-v0_3 $R/oracle/TrMRL-HalfCheetahVel-v0_2 $R/rl2/TrMRL-HalfCheetahVel-v0_0 $R/mlp/TrMRL-HalfCheetahVel-v0_{1,2} --output benchmarks/results/halfcheetahvel_envs20.velocity.json
 $PY benchmarks/compare_variants.py "8 envs (earlier ppo.yml)=benchmarks/results/halfcheetahvel_envs8.json" "init_std 1.0=benchmarks/results/halfcheetahvel_std1.json" "ent_coef 0.005=benchmarks/results/halfcheetahvel_ent.json" "n_envs 20 (ppo.yml)=benchmarks/results/halfcheetahvel.json" --output benchmarks/results/halfcheetahvel.variants.png
 $PY benchmarks/episode_differences.py $R/trmrl/TrMRL-HalfCheetahVel-v0_4 --eval-seeds 20 --output benchmarks/results/halfcheetahvel_envs20.episode_differences_seed4.json
+# session 11: a third seed of ML1-Reach on fresh goals with a 20-transition window (the setup that is now the id
+# TrMRL-ML1-Reach-Fresh-v0; run as TrMRL-ML1-Reach-v0 with its three kwargs, like seeds 0 and 1, whose folders
+# were gone), joined with seeds 0-1; its checkpoints and its final model on all 50 held-out goals:
+FRESH20=(TrMRL-ML1-Reach-v0 --budget 2000000 --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 n_transitions:20 --runs-folder benchmarks/runs_fresh_n20)
+$PY benchmarks/learning.py "${FRESH20[@]}" --runs trmrl:2 --output benchmarks/results/ml1_reach_fresh_n20_seed2.json
+$PY benchmarks/merge_reports.py benchmarks/results/ml1_reach_fresh_n20{,_seed2}.json --output benchmarks/results/ml1_reach_fresh_n20_all.json
+$PY benchmarks/checkpoint_curve.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2 --from-steps 1400000 --output benchmarks/results/ml1_reach_fresh_n20.checkpoints_seed2.json
+# all 50 held-out goals, one episode each (with the window cleared per episode and deterministic actions these
+# runs repeat episode 1 exactly in episodes 2-6):
+$PY benchmarks/checkpoint_curve.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2 --from-steps 1000000 --n-tasks 50 --n-episodes 1 --output benchmarks/results/ml1_reach_fresh_n20.checkpoints_50goals_seed2.json
+$PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2/model.zip TrMRL-ML1-Reach-v0 --n-tasks 50 --n-episodes 1 --output benchmarks/results/ml1_reach_fresh_n20.final_50goals_seed2.json

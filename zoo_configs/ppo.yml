@@ -62,7 +62,7 @@ TrMRL-ML1-Reach-v0: &metaworld
 
 # ML1-Reach meta-trained to adapt to new goals (the id's defaults: a fresh goal per trial, a 20-transition
 # window, one episode per trial; two deviations, README "Fresh ML1 goals"), the MetaWorld setup that learns
-# here: 0.85 and 0.90 held-out success at 2 M steps (2 seeds; README, Results, ML1-Reach). Not comparable
+# here: 0.85, 0.90 and 0.85 held-out success at 2 M steps (3 seeds; README, Results, ML1-Reach). Not comparable
 # with published ML1 numbers, which meta-train on ML1's 50 goals.
 TrMRL-ML1-Reach-Fresh-v0:
   <<: *metaworld
