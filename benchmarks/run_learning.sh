@@ -113,3 +113,7 @@ $PY benchmarks/checkpoint_curve.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Rea
 # runs repeat episode 1 exactly in episodes 2-6):
 $PY benchmarks/checkpoint_curve.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2 --from-steps 1000000 --n-tasks 50 --n-episodes 1 --output benchmarks/results/ml1_reach_fresh_n20.checkpoints_50goals_seed2.json
 $PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2/model.zip TrMRL-ML1-Reach-v0 --n-tasks 50 --n-episodes 1 --output benchmarks/results/ml1_reach_fresh_n20.final_50goals_seed2.json
+# ML1-Push at 2 M steps (session 11): the oracle, to see whether the MetaWorld PPO settings solve Push with the goal
+# given. Started as "--runs oracle:0 mlp:0"; the MLP was stopped a few minutes in (no time left in the session), so
+# the JSON comes from this oracle-only line:
+$PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --runs oracle:0 --runs-folder benchmarks/runs_push --output benchmarks/results/ml1_push.json
