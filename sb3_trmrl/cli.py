@@ -139,6 +139,7 @@ def _train(args: argparse.Namespace) -> Path:
         meta_eval_freq=args.eval_freq,
         meta_eval_tasks=args.eval_tasks,
         meta_eval_episodes=args.eval_episodes,
+        meta_eval_split=args.eval_split,
     )
     print(f"Trained in {time.perf_counter() - start:.0f} s; run folder: {run.folder}")
     return run.folder
@@ -170,6 +171,7 @@ def _main_job(args: argparse.Namespace) -> None:
         eval_freq=args.eval_freq,
         eval_tasks=5,
         eval_episodes=2,
+        eval_split="test",
     )
     folder = _train(train_args)
     eval_args = argparse.Namespace(
@@ -222,6 +224,12 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--eval-freq", type=int, default=0, help="meta-evaluate every N env steps (0: never)")
     train.add_argument("--eval-tasks", type=int, default=5)
     train.add_argument("--eval-episodes", type=int, default=2)
+    train.add_argument(
+        "--eval-split",
+        default="test",
+        choices=("test", "train"),
+        help="train: meta-evaluate (and pick best/) on training-distribution tasks, not the held-out ones",
+    )
     train.add_argument("--params", nargs="*", help="override config entries, key:value")
     train.add_argument("--no-progress", action="store_true")
     train.add_argument("--device", default="auto")

@@ -305,6 +305,7 @@ def train(
     meta_eval_freq: int = 0,
     meta_eval_tasks: int = 5,
     meta_eval_episodes: int = 2,
+    meta_eval_split: str = "test",
 ) -> tuple[BaseAlgorithm, Run]:
     """
     Train ``method`` on ``env_id`` from a zoo config, with checkpoints (model + VecNormalize), TensorBoard/CSV
@@ -327,6 +328,8 @@ def train(
     :param meta_eval_freq: meta-evaluate every ``meta_eval_freq`` env steps (0: never)
     :param meta_eval_tasks: held-out tasks per meta-evaluation
     :param meta_eval_episodes: episodes per task in a meta-evaluation
+    :param meta_eval_split: the meta-evaluation's tasks: ``"test"`` (held-out) or ``"train"`` (training-distribution
+        tasks, for selecting ``best/`` without looking at the held-out tasks)
     :return: the trained model and its run
     """
     check_env_id(env_id)
@@ -392,6 +395,7 @@ def train(
                 eval_freq=max(meta_eval_freq // vec_env.num_envs, 1),
                 n_tasks=meta_eval_tasks,
                 n_episodes=meta_eval_episodes,
+                split=meta_eval_split,
                 env_kwargs=hyperparams.get("env_kwargs"),
                 wrapper_class=run.wrapper_class(),
                 best_model_save_path=str(run.folder / "best"),

@@ -188,6 +188,19 @@ def test_evaluate_best_model_uses_its_stats(tmp_path):
     assert json.loads((tmp_path / "e.json").read_text())["n_tasks"] == 1
 
 
+def test_train_can_meta_evaluate_on_the_train_split(tmp_path):
+    """``--eval-split train`` picks ``best/`` on training-distribution tasks, leaving the held-out ones unseen."""
+    params = [f"{key}:{value!r}" if isinstance(value, str) else f"{key}:{value}" for key, value in TINY.items()]
+    main(
+        ["train", ENV_ID, "--timesteps", "160", "--log-folder", str(tmp_path), "--no-progress", "--verbose", "0",
+         "--eval-freq", "80", "--eval-tasks", "2", "--eval-episodes", "1", "--eval-split", "train", "--params", *params]
+    )  # fmt: skip
+    folder = tmp_path / "trmrl" / f"{ENV_ID}_0"
+    logged = [json.loads(line) for line in (folder / "meta_eval.jsonl").read_text().splitlines()]
+    assert len(logged) == 2 and {entry["split"] for entry in logged} == {"train"}
+    assert (folder / "best" / "best_model.zip").exists()
+
+
 def test_resume_without_checkpoint(tmp_path):
     with pytest.raises(ValueError, match="no checkpoint"):
         train(ENV_ID, n_timesteps=80, log_folder=tmp_path, resume=True, progress_bar=False, verbose=0, overrides=TINY)
