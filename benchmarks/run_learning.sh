@@ -117,3 +117,6 @@ $PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2/m
 # given. Started as "--runs oracle:0 mlp:0"; the MLP was stopped a few minutes in (no time left in the session), so
 # the JSON comes from this oracle-only line:
 $PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --runs oracle:0 --runs-folder benchmarks/runs_push --output benchmarks/results/ml1_push.json
+# ML1-Reach fresh-goal seed 2: a validation curve on 50 goals drawn fresh from the training distribution (checkpoint selection
+# without the held-out goals; session 11):
+$PY benchmarks/checkpoint_curve.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2 --from-steps 1000000 --n-tasks 50 --n-episodes 1 --split train --output benchmarks/results/ml1_reach_fresh_n20.validation_50goals_seed2.json
