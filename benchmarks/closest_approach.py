@@ -17,7 +17,6 @@ import argparse
 import json
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 
 from sb3_trmrl.evaluation import _frozen_normalization, make_eval_vec_env, task_rollout
@@ -63,7 +62,7 @@ def closest_approach(folder: str, split: str, n_tasks: int, seed: int = 0) -> di
 
 def has_fresh_train_goals(run: Run) -> bool:
     """Whether a run meta-trained on fresh goals: its env kwargs or its id's registered ones say so."""
-    return {**gym.spec(run.env_id).kwargs, **run.eval_env_kwargs()}.get("train_goals") == "fresh"
+    return run.env_kwargs_in_effect().get("train_goals") == "fresh"
 
 
 def main() -> None:

@@ -35,7 +35,6 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import torch as th
 import yaml
@@ -144,7 +143,7 @@ def _metaworld_name(env_id: str, run: Run) -> str | None:
         return "ML45"
     if not env_id.startswith("TrMRL-ML1-"):
         return None
-    kwargs = {**gym.spec(env_id).kwargs, **run.eval_env_kwargs()}
+    kwargs = run.env_kwargs_in_effect()
     if "task_name" not in kwargs:
         raise ValueError(f"Run {run.folder} of {env_id!r} has no task_name in its env_kwargs")
     return str(kwargs["task_name"])

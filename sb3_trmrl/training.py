@@ -138,6 +138,10 @@ class Run:
         owned = ("split", "task_index", "episodes_per_trial")
         return {key: value for key, value in (self.hyperparams.get("env_kwargs") or {}).items() if key not in owned}
 
+    def env_kwargs_in_effect(self) -> dict[str, Any]:
+        """:meth:`eval_env_kwargs` over the id's registered kwargs: what its evaluation envs are built with."""
+        return {**gym.spec(self.env_id).kwargs, **self.eval_env_kwargs()}
+
     @classmethod
     def of_model(cls, model_path: str | os.PathLike) -> Run | None:
         """
