@@ -350,7 +350,8 @@ def _summarise(
 class MetaEvalCallback(BaseCallback):
     """
     Run :func:`evaluate_meta` every ``eval_freq`` calls during ``learn`` and log ``meta_test/return_ep{k}``
-    (and ``meta_test/success_ep{k}``) to SB3's logger; keep the best model (highest mean success, else mean
+    (and ``meta_test/success_ep{k}``; ``meta_train/...`` with ``split="train"``, so that a validation curve is
+    never read as a held-out one) to SB3's logger; keep the best model (highest mean success, else mean
     return over the trial's episodes) and append every result to ``log_path`` (JSON lines).
 
     :param env_id: the ``TrMRL-*`` id to evaluate on
@@ -420,11 +421,12 @@ class MetaEvalCallback(BaseCallback):
             wrapper_class=self.wrapper_class,
         )
         self.last_result = result
+        prefix = "meta_test" if self.split == "test" else "meta_train"
         for k, value in enumerate(result.returns_per_episode):
-            self.logger.record(f"meta_test/return_ep{k + 1}", value)
+            self.logger.record(f"{prefix}/return_ep{k + 1}", value)
         if result.success_per_episode is not None:
             for k, value in enumerate(result.success_per_episode):
-                self.logger.record(f"meta_test/success_ep{k + 1}", value)
+                self.logger.record(f"{prefix}/success_ep{k + 1}", value)
         score = float(
             np.mean(result.success_per_episode if result.success_per_episode is not None else result.returns_per_episode)
         )

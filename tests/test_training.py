@@ -198,6 +198,8 @@ def test_train_can_meta_evaluate_on_the_train_split(tmp_path):
     folder = tmp_path / "trmrl" / f"{ENV_ID}_0"
     logged = [json.loads(line) for line in (folder / "meta_eval.jsonl").read_text().splitlines()]
     assert len(logged) == 2 and {entry["split"] for entry in logged} == {"train"}
+    columns = (folder / "progress.csv").read_text().splitlines()[0].split(",")
+    assert "meta_train/return_ep1" in columns and not any(column.startswith("meta_test/") for column in columns)
     assert (folder / "best" / "best_model.zip").exists()
 
 
