@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from sb3_trmrl.envs.tasks import SPLITS
 from sb3_trmrl.evaluation import evaluate_meta
 from sb3_trmrl.plots import pyplot
 from sb3_trmrl.training import Run
@@ -116,7 +117,7 @@ def main() -> None:
     parser.add_argument("--n-tasks", type=int, default=20)
     parser.add_argument("--n-episodes", type=int, default=6)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--split", choices=("test", "train"), default="test", help="train: a validation curve")
+    parser.add_argument("--split", choices=SPLITS, default="test", help="train: a validation curve")
     parser.add_argument("--output", type=Path, required=True, help="a .json file; the plot goes next to it as .png")
     args = parser.parse_args()
     run = Run.from_folder(args.folder)

@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from sb3_trmrl.envs.tasks import SPLITS
+
 __all__ = ["main"]
 
 #: the main job's task and budget: see the README ("Quick start")
@@ -198,7 +200,7 @@ def _add_meta_test_arguments(parser: argparse.ArgumentParser, n_episodes: int) -
     parser.add_argument("env_id")
     parser.add_argument("--n-tasks", type=int, default=20, help="held-out tasks of the meta-test")
     parser.add_argument("--n-episodes", type=int, default=n_episodes)
-    parser.add_argument("--split", default="test", choices=["train", "test"])
+    parser.add_argument("--split", default="test", choices=SPLITS)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--stochastic", action="store_true", help="sample actions (default: mean action)")
     parser.add_argument("--env-kwargs", nargs="*", help="key:value, e.g. velocity_range:(3,4) for the OOD test")
@@ -227,7 +229,7 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument(
         "--eval-split",
         default="test",
-        choices=("test", "train"),
+        choices=SPLITS,
         help="train: meta-evaluate (and pick best/) on training-distribution tasks, not the held-out ones",
     )
     train.add_argument("--params", nargs="*", help="override config entries, key:value")

@@ -53,7 +53,7 @@ def test_ml1_ids_pass_checkers(env_id, kwargs, task_name):
     sb3_check_env(env, warn=True)
     gym_check_env(env, skip_render_check=True)
     obs, info = env.reset(seed=0)
-    n = 20 if env_id == "TrMRL-ML1-Reach-Fresh-v0" else 5  # the fresh-goal id's window
+    n = gym.spec(env_id).kwargs.get("n_transitions", 5)  # 20 for the fresh-goal id
     assert obs["transitions"].shape == (n, 45) and obs["transitions"].dtype == np.float32
     assert obs["mask"].tolist() == [1.0] + [0.0] * (n - 1)
     assert info["task"]["task_name"] == task_name and info["task"]["split"] == "train"

@@ -26,6 +26,11 @@ TINY = {
 }
 
 
+def _cli_params(overrides: dict) -> list[str]:
+    """Config overrides as the CLI's ``--params key:value`` items (strings quoted as Python literals)."""
+    return [f"{key}:{value!r}" if isinstance(value, str) else f"{key}:{value}" for key, value in overrides.items()]
+
+
 def test_every_registered_id_has_zoo_entries():
     import sb3_trmrl
 
@@ -190,7 +195,7 @@ def test_evaluate_best_model_uses_its_stats(tmp_path):
 
 def test_train_can_meta_evaluate_on_the_train_split(tmp_path):
     """``--eval-split train`` picks ``best/`` on training-distribution tasks, leaving the held-out ones unseen."""
-    params = [f"{key}:{value!r}" if isinstance(value, str) else f"{key}:{value}" for key, value in TINY.items()]
+    params = _cli_params(TINY)
     main(
         ["train", ENV_ID, "--timesteps", "160", "--log-folder", str(tmp_path), "--no-progress", "--verbose", "0",
          "--eval-freq", "80", "--eval-tasks", "2", "--eval-episodes", "1", "--eval-split", "train", "--params", *params]
@@ -235,7 +240,7 @@ def test_dotted_policy_path_and_no_wrapper(tmp_path):
 
 
 def test_cli_train_evaluate_plot(tmp_path, capsys):
-    params = [f"{key}:{value!r}" if isinstance(value, str) else f"{key}:{value}" for key, value in TINY.items()]
+    params = _cli_params(TINY)
     main(
         [
             "train",
@@ -274,7 +279,7 @@ def test_python_m_entry_point():
 )
 def test_baseline_methods_train_and_evaluate(tmp_path, method, policy_kwargs):
     overrides = {**TINY, "policy_kwargs": policy_kwargs}
-    params = [f"{key}:{value!r}" if isinstance(value, str) else f"{key}:{value}" for key, value in overrides.items()]
+    params = _cli_params(overrides)
     main(
         [
             "train",
