@@ -19,6 +19,14 @@ So does a variant of the hyper-parameters (``--params``, replacing the config en
   python benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --runs trmrl:3 \\
       --params "policy_kwargs:dict(preset='cpu', init_std=0.5, value_function='shared')" \\
       --runs-folder benchmarks/runs_shared_vf --output benchmarks/results/halfcheetahvel_shared_vf.json
+
+Checkpoint selection without the held-out tasks (``--validation-tasks N``): the runs meta-evaluate every
+``budget / 20`` steps on N training-distribution tasks (``MetaEvalCallback`` on the train split, which keeps
+``best/``), and the report gets a second row per method, ``<method>_best``: that ``best/`` model under the same
+held-out protocol, with the step it was picked at and the validation curve. Without the option the runs monitor
+5 held-out tasks x 2 episodes, and their ``best/`` (picked on held-out tasks) is never reported:
+  python benchmarks/learning.py TrMRL-ML1-Reach-Fresh-v0 --budget 2000000 --runs trmrl:3,4 --validation-tasks 50 \\
+      --runs-folder benchmarks/runs_reach_fresh_val --output benchmarks/results/ml1_reach_fresh_validated.json
 """
 
 from __future__ import annotations
@@ -97,21 +105,34 @@ def _package_hash() -> str:
     return digest.hexdigest()
 
 
-def _cache_file(folder: Path, parts: list[Any]) -> tuple[str, Path]:
-    """The cache key of an evaluation of ``folder``'s final model (``parts`` + the model file + the code) and its file."""
-    stat = (folder / "model.zip").stat()
-    key = json.dumps([*parts, stat.st_mtime_ns, stat.st_size, _package_hash()])
+#: the model ``MetaEvalCallback`` keeps, relative to the run folder
+BEST_MODEL = Path("best") / "best_model.zip"
+
+
+def _cache_file(folder: Path, parts: list[Any], model: Path | None = None) -> tuple[str, Path]:
+    """
+    The cache key of an evaluation of one of ``folder``'s models (``parts`` + the model file + the code) and its
+    file; ``model`` is the final ``model.zip`` by default, else a path relative to ``folder`` (e.g. :data:`BEST_MODEL`).
+    """
+    stat = (folder / (model or "model.zip")).stat()
+    named = [] if model is None else [model.as_posix()]  # the final model's keys predate the option: unchanged
+    key = json.dumps([*parts, *named, stat.st_mtime_ns, stat.st_size, _package_hash()])
     return key, folder / "benchmark_eval" / f"{hashlib.sha1(key.encode()).hexdigest()[:16]}.json"
 
 
-def _evaluate(folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, features: bool) -> MetaEvalResult:
+def _evaluate(
+    folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, features: bool, model: Path | None = None
+) -> MetaEvalResult:
     """
     The meta-test of a finished run, cached in the run folder: a re-run of the benchmark (another seed added)
     re-evaluates only the runs whose ``model.zip`` changed since (same protocol, same seed, same numbers).
     Any change to the package's code invalidates the cache.
+
+    :param model: the run's model to evaluate, relative to ``folder`` (default: the final ``model.zip``), with
+        the VecNormalize stats saved beside it
     """
     run = Run.from_folder(folder)
-    key, cache = _cache_file(folder, [env_id, repr(sorted((env_kwargs or {}).items())), features])
+    key, cache = _cache_file(folder, [env_id, repr(sorted((env_kwargs or {}).items())), features], model)
     if cache.exists():
         saved = json.loads(cache.read_text())
         result = MetaEvalResult.from_dict(saved["result"])
@@ -119,10 +140,11 @@ def _evaluate(folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, feat
             arrays = np.load(cache.with_suffix(".npz"))
             result.features, result.feature_tasks = arrays["features"], arrays["feature_tasks"]
         return result
-    protocol = run.meta_test_kwargs()
+    path = folder / model if model is not None else None
+    protocol = run.meta_test_kwargs(path)
     protocol["env_kwargs"] = {**protocol["env_kwargs"], **(env_kwargs or {})}
-    model = run.load_model(device="cpu")
-    result = evaluate_meta(model, env_id, n_tasks=20, n_episodes=6, record_features=features, **protocol)
+    loaded = run.load_model(path, device="cpu")
+    result = evaluate_meta(loaded, env_id, n_tasks=20, n_episodes=6, record_features=features, **protocol)
     cache.parent.mkdir(exist_ok=True)
     if features and result.features is not None and result.feature_tasks is not None:
         np.savez(cache.with_suffix(".npz"), features=result.features, feature_tasks=result.feature_tasks)
@@ -242,6 +264,113 @@ def _check_variant(folder: Path, env_kwargs: dict[str, Any], params: dict[str, A
             raise SystemExit(f"{folder} was trained with {key}={hyperparams.get(key)!r}, not --params {key}:{value!r}")
 
 
+def _selection(folder: Path) -> dict[str, Any] | None:
+    """
+    How the run's ``best/`` model was picked, if it was picked without the held-out tasks: every meta-evaluation
+    in ``meta_eval.jsonl`` ran on the train split (``--validation-tasks``). ``MetaEvalCallback`` keeps the first
+    model to reach the highest score, so that is the evaluation named here.
+
+    :param folder: a finished run's folder
+    :return: ``None`` if the run has no meta-evaluations or any of them ran on the held-out tasks (its ``best/``
+        would be picked on the meta-test tasks themselves), else ``steps`` and ``score`` of the pick, the
+        validation's ``n_tasks`` and ``n_episodes``, and the whole validation curve (``curve``: step, score pairs)
+    :raises SystemExit: if the evaluations are on the train split but ``best/`` is missing
+    """
+    log = folder / "meta_eval.jsonl"
+    if not log.exists():
+        return None
+    records = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+    if not records or any(record["split"] != "train" for record in records):
+        return None
+    if not (folder / BEST_MODEL).exists():
+        raise SystemExit(f"{folder} was validated on the train split but has no {BEST_MODEL}")
+    best = max(records, key=lambda record: record["score"])  # max keeps the first of equal scores, as the callback
+    return {
+        "steps": int(best["timesteps"]),
+        "score": float(best["score"]),
+        "n_tasks": int(best["n_tasks"]),
+        "n_episodes": int(best["n_episodes"]),
+        "curve": [[int(record["timesteps"]), float(record["score"])] for record in records],
+    }
+
+
+def _check_validation(folder: Path, n_tasks: int, n_episodes: int) -> None:
+    """
+    Refuse a finished run whose checkpoint selection is not the command's ``--validation-tasks`` /
+    ``--validation-episodes`` (one results file, one selection rule).
+
+    :raises SystemExit: naming the folder and what its meta-evaluations were
+    """
+    selection = _selection(folder)
+    if n_tasks == 0:
+        if selection is not None:
+            raise SystemExit(f"{folder} was validated on the train split: give its --validation-tasks")
+        return
+    if selection is None:
+        raise SystemExit(
+            f"{folder} was not meta-evaluated on the train split only (its best/ was picked on held-out tasks, or "
+            "there is none): it cannot report a validated pick"
+        )
+    if (selection["n_tasks"], selection["n_episodes"]) != (n_tasks, n_episodes):
+        raise SystemExit(
+            f"{folder} was validated on {selection['n_tasks']} tasks x {selection['n_episodes']} episodes, not "
+            f"--validation-tasks {n_tasks} --validation-episodes {n_episodes}"
+        )
+
+
+def _validation_kwargs(n_tasks: int, n_episodes: int) -> dict[str, Any]:
+    """
+    The ``train`` keyword arguments of ``--validation-tasks`` / ``--validation-episodes``: meta-evaluate (and keep
+    ``best/``) on the train split; none for 0 tasks (the default held-out monitoring).
+
+    :raises SystemExit: for fewer than 0 tasks or 1 episode
+    """
+    if n_tasks < 0 or n_episodes < 1:
+        raise SystemExit(f"--validation-tasks {n_tasks} --validation-episodes {n_episodes}: need tasks >= 0 and episodes >= 1")
+    if not n_tasks:
+        return {}
+    return {"meta_eval_split": "train", "meta_eval_tasks": n_tasks, "meta_eval_episodes": n_episodes}
+
+
+def _add_validated_row(
+    methods: dict[str, Any],
+    method: str,
+    seed: int,
+    folder: Path,
+    env_id: str,
+    budget: int,
+    ood: dict[str, Any] | None,
+) -> dict[str, Any]:
+    """
+    Meta-test a validated run's ``best/`` model (:func:`_selection`) and add it to ``methods[f"{method}_best"]``:
+    its returns and success per episode index, its OOD returns, the step it was picked at, its validation score
+    and the whole validation curve, under a ``selection`` line saying how it was picked.
+
+    :return: the meta-test's ``to_dict()`` (for the plots)
+    """
+    selection = _selection(folder)
+    assert selection is not None
+    best = _evaluate(folder, env_id, None, features=False, model=BEST_MODEL)
+    row = methods.setdefault(f"{method}_best", {"seeds": [], "meta_test_returns": [], "meta_test_success": []})
+    row["selection"] = (
+        f"best/ (MetaEvalCallback): the first of the highest-scoring models of meta-evaluations every "
+        f"{max(budget // 20, 1)} steps on {selection['n_tasks']} training-distribution tasks x "
+        f"{selection['n_episodes']} episodes (score: mean success, else mean return)"
+    )
+    row["seeds"].append(seed)
+    row["meta_test_returns"].append(best.returns_per_episode)
+    if best.success_per_episode is not None:
+        row["meta_test_success"].append(best.success_per_episode)
+    if ood is not None:
+        row.setdefault("ood_returns", []).append(
+            _evaluate(folder, env_id, ood, features=False, model=BEST_MODEL).returns_per_episode
+        )
+    row.setdefault("selected_steps", []).append(selection["steps"])
+    row.setdefault("validation_score", []).append(selection["score"])
+    row.setdefault("validation_curve", []).append(selection["curve"])
+    return best.to_dict()
+
+
 def _wall_time(folder: Path) -> float:
     """Training wall time of a run: the last ``time/time_elapsed`` of each of its progress*.csv segments."""
     total = 0.0
@@ -291,6 +420,15 @@ def main() -> None:
     parser.add_argument("--runs-folder", type=Path, default=RUNS, help="where the runs live (one per variant)")
     parser.add_argument("--output", required=True)
     parser.add_argument("--eval-only", action="store_true", help="evaluate the finished runs, train nothing")
+    parser.add_argument(
+        "--validation-tasks",
+        type=int,
+        default=0,
+        help="meta-evaluate during training on this many training-distribution tasks (not the held-out ones) and "
+        "also report the best of those models as '<method>_best' (0: monitor on 5 held-out tasks x 2 episodes, "
+        "report the final model only)",
+    )
+    parser.add_argument("--validation-episodes", type=int, default=1, help="episodes per validation task")
     args = parser.parse_args()
     _package_hash()  # now, before any training: the cache keys must name the code this process has imported
     ood = key_values([args.ood], strings=False) if args.ood else None
@@ -299,6 +437,7 @@ def main() -> None:
         raise SystemExit("Give env kwargs with --env-kwargs, not --params env_kwargs:...")
     root: Path = args.runs_folder
     runs = [(method, int(seed)) for spec in args.runs for method, seeds in [spec.split(":")] for seed in seeds.split(",")]
+    validation = _validation_kwargs(args.validation_tasks, args.validation_episodes)
     for method, seed in runs:
         folder = root / method / f"{args.env_id}_{seed}"
         if args.eval_only or _finished(folder, args.budget):
@@ -316,6 +455,7 @@ def main() -> None:
             progress_bar=False,
             verbose=0,
             meta_eval_freq=max(args.budget // 20, 1),
+            **validation,
             device="cpu",
             overrides=_overrides(method, args.env_id, env_kwargs, params),
         )
@@ -328,6 +468,7 @@ def main() -> None:
             print(f"-- {method} seed {seed} not finished: left out of the results", flush=True)
             continue
         _check_variant(folder, env_kwargs, params)
+        _check_validation(folder, args.validation_tasks, args.validation_episodes)
         result = _evaluate(folder, args.env_id, None, features=method == "trmrl" and seed == runs[0][1])
         entry = methods.setdefault(method, {"seeds": [], "meta_test_returns": [], "meta_test_success": [], "ood_returns": []})
         if not entry["seeds"]:  # the online-adaptation curve (reward per timestep) of the method's first seed
@@ -342,6 +483,10 @@ def main() -> None:
         if ood is not None:
             entry["ood_returns"].append(_evaluate(folder, args.env_id, ood, features=False).returns_per_episode)
         by_method.setdefault(method, []).append(result.to_dict())
+        if _selection(folder) is not None:  # best/, picked on training-distribution tasks: a second row
+            by_method.setdefault(f"{method}_best", []).append(
+                _add_validated_row(methods, method, seed, folder, args.env_id, args.budget, ood)
+            )
         if result.features is not None and result.feature_tasks is not None:
             key, values = task_scalar(result.per_task)
             plot_working_memory_pca(

@@ -38,7 +38,15 @@ from sb3_trmrl.plots import plot_adaptation, plot_online_reward
 #: where both pieces record it)
 SHARED = ("env_id", "budget_steps", "env_kwargs", "protocol")
 #: the per-seed lists of a method entry, one item per seed where present
-PER_SEED = ("meta_test_returns", "meta_test_success", "ood_returns", "metaworld_evaluation")
+PER_SEED = (
+    "meta_test_returns",
+    "meta_test_success",
+    "ood_returns",
+    "metaworld_evaluation",
+    "selected_steps",  # a "<method>_best" row (learning.py --validation-tasks): its pick, score and curve
+    "validation_score",
+    "validation_curve",
+)
 
 
 def _shared(report: dict[str, Any], key: str) -> Any:
@@ -101,6 +109,12 @@ def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
                     f"{method} has params {piece_params!r} in {path} but {merged['params']!r} in {origin[method]}: "
                     "one configuration per method"
                 )
+            if "selection" in entry:  # a "<method>_best" row: one selection rule per row
+                if merged.setdefault("selection", entry["selection"]) != entry["selection"]:
+                    raise SystemExit(
+                        f"{method} is selected by {entry['selection']!r} in {path} but by {merged['selection']!r} in "
+                        f"{origin[method]}: one selection rule per method"
+                    )
             for seed in entry["seeds"]:
                 if seed in merged["seeds"]:
                     raise SystemExit(f"{method} seed {seed} appears twice ({path} and an earlier report)")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import subprocess
 import sys
 import zipfile
 from pathlib import Path
@@ -79,6 +80,51 @@ def test_params_variant_is_checked(learning: ModuleType, tmp_path: Path) -> None
         learning._check_variant(folder, {}, {"gamma": 0.99})  # absent from the run's config
     with pytest.raises(SystemExit, match=r"not --env-kwargs n_transitions:5"):
         learning._check_variant(folder, {"n_transitions": 5}, {})
+
+
+def _meta_eval_log(folder: Path, records: list[tuple[int, float, str]], best: bool = True) -> Path:
+    """A run's ``meta_eval.jsonl`` as ``MetaEvalCallback`` writes it (steps, score, split; 50 tasks x 1 episode)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    lines = [
+        json.dumps({"timesteps": steps, "score": score, "split": split, "n_tasks": 50, "n_episodes": 1})
+        for steps, score, split in records
+    ]
+    (folder / "meta_eval.jsonl").write_text("\n".join(lines) + "\n")
+    if best:
+        (folder / "best").mkdir(exist_ok=True)
+        (folder / "best" / "best_model.zip").write_bytes(b"")
+    return folder
+
+
+def test_selection_reads_the_first_best_validation(learning: ModuleType, tmp_path: Path) -> None:
+    curve = [(100, 0.5, "train"), (200, 0.96, "train"), (300, 0.96, "train"), (400, 0.9, "train")]
+    selection = learning._selection(_meta_eval_log(tmp_path / "val", curve))
+    assert selection is not None
+    assert (selection["steps"], selection["score"]) == (200, 0.96)  # the callback keeps the first of a tie
+    assert (selection["n_tasks"], selection["n_episodes"]) == (50, 1)
+    assert selection["curve"] == [[100, 0.5], [200, 0.96], [300, 0.96], [400, 0.9]]
+    # one evaluation on the held-out tasks makes best/ a pick on the meta-test tasks: no validated row
+    assert learning._selection(_meta_eval_log(tmp_path / "mixed", [(100, 0.5, "train"), (200, 0.9, "test")])) is None
+    assert learning._selection(tmp_path / "none") is None
+    with pytest.raises(SystemExit, match=r"validated on the train split but has no best/best_model.zip"):
+        learning._selection(_meta_eval_log(tmp_path / "lost", curve, best=False))
+
+
+def test_validation_rule_is_checked(learning: ModuleType, tmp_path: Path) -> None:
+    validated = _meta_eval_log(tmp_path / "val", [(100, 0.5, "train")])
+    monitored = _meta_eval_log(tmp_path / "test", [(100, 0.5, "test")])
+    learning._check_validation(validated, 50, 1)
+    learning._check_validation(monitored, 0, 1)
+    with pytest.raises(SystemExit, match=r"test was not meta-evaluated on the train split only"):
+        learning._check_validation(monitored, 50, 1)
+    with pytest.raises(SystemExit, match=r"val was validated on the train split: give its --validation-tasks"):
+        learning._check_validation(validated, 0, 1)
+    with pytest.raises(SystemExit, match=r"validated on 50 tasks x 1 episodes, not --validation-tasks 20"):
+        learning._check_validation(validated, 20, 1)
+    assert learning._validation_kwargs(0, 1) == {}
+    assert learning._validation_kwargs(50, 1) == {"meta_eval_split": "train", "meta_eval_tasks": 50, "meta_eval_episodes": 1}
+    with pytest.raises(SystemExit, match=r"--validation-tasks 50 --validation-episodes 0: need"):
+        learning._validation_kwargs(50, 0)
 
 
 def test_overrides_merge_params_and_env_kwargs(learning: ModuleType) -> None:
@@ -221,6 +267,31 @@ def test_merge_reports_joins_seeds_and_keeps_each_methods_params(merge: ModuleTy
     assert same["params"] == {"n_envs": 20} and same["machine"] == []
 
 
+def test_merge_reports_joins_validated_rows(merge: ModuleType) -> None:
+    rule = "best/ (MetaEvalCallback): ... 50 training-distribution tasks x 1 episodes"
+    pieces = []
+    for seed, steps in ((3, 1_900_000), (4, 1_500_000)):
+        piece = _report([[1.0]])
+        piece["methods"] = {
+            "trmrl_best": {
+                "seeds": [seed],
+                "selection": rule,
+                "meta_test_returns": [[4000.0 + seed]],
+                "meta_test_success": [[0.9 + seed / 100]],
+                "selected_steps": [steps],
+                "validation_score": [0.96],
+                "validation_curve": [[[steps, 0.96]]],
+            }
+        }
+        pieces.append((f"s{seed}.json", piece))
+    row = merge.merge(pieces[::-1])["methods"]["trmrl_best"]
+    assert row["seeds"] == [3, 4] and row["selected_steps"] == [1_900_000, 1_500_000]  # follow the seeds
+    assert row["validation_curve"] == [[[1_900_000, 0.96]], [[1_500_000, 0.96]]] and row["selection"] == rule
+    pieces[1][1]["methods"]["trmrl_best"]["selection"] = "another rule"
+    with pytest.raises(SystemExit, match=r"trmrl_best is selected by 'another rule' in s4.json"):
+        merge.merge(pieces)
+
+
 def test_merge_reports_refuses_tables_that_do_not_join(merge: ModuleType) -> None:
     base = _report([[-150.0]], params={"n_envs": 20})
     with pytest.raises(SystemExit, match=r"b.json has budget_steps 5000000, a.json has 2000000"):
@@ -316,3 +387,23 @@ def test_checkpoint_curve_validates_on_the_train_split(tiny_cheetah_run: Path, m
         rows = module.evaluate_checkpoints(tiny_cheetah_run, checkpoint, n_tasks=2, n_episodes=1, seed=0, split=split)
         assert rows[0]["steps"] == 40 and rows[0]["returns_per_episode"] == [1.0]
     assert seen == ["train", "test"]
+
+
+def test_learning_reports_the_validated_pick_beside_the_final_model(tmp_path: Path) -> None:
+    """``--validation-tasks``: the runs meta-evaluate on the train split only, and ``trmrl_best`` is their best/."""
+    tiny = ["n_envs:2", "n_steps:40", "batch_size:40", "n_epochs:1"]
+    output = tmp_path / "report.json"
+    command = [sys.executable, str(ROOT / "benchmarks" / "learning.py"), "TrMRL-PointGoal-v0", "--budget", "800"]
+    command += ["--runs", "trmrl:0", "--params", *tiny, "--runs-folder", str(tmp_path / "runs"), "--output", str(output)]
+    subprocess.run([*command, "--validation-tasks", "2"], check=True, cwd=ROOT, capture_output=True)
+    report = json.loads(output.read_text())
+    row, folder = report["methods"]["trmrl_best"], tmp_path / "runs" / "trmrl" / "TrMRL-PointGoal-v0_0"
+    records = [json.loads(line) for line in (folder / "meta_eval.jsonl").read_text().splitlines()]
+    assert {record["split"] for record in records} == {"train"} and {record["n_tasks"] for record in records} == {2}
+    assert row["seeds"] == [0] and row["selected_steps"][0] in [record["timesteps"] for record in records]
+    assert "2 training-distribution tasks x 1 episodes" in row["selection"]
+    assert len(row["meta_test_returns"][0]) == len(report["methods"]["trmrl"]["meta_test_returns"][0]) == 6
+    assert set(report["summary"]) == {"trmrl", "trmrl_best"}
+    # reporting the same runs without the rule is refused, not mislabelled (the other refusals: the test above)
+    failed = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
+    assert failed.returncode != 0 and "give its --validation-tasks" in failed.stderr
