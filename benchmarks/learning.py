@@ -72,8 +72,7 @@ def _finished(folder: Path, budget: int) -> bool:
     model, config = folder / "model.zip", folder / "config.yml"
     if not model.exists() or not config.exists():
         return False
-    with zipfile.ZipFile(model) as archive:
-        steps = int(json.loads(archive.read("data"))["num_timesteps"])
+    steps = _model_steps(model)
     if steps < budget:
         return False
     with open(config) as file:
@@ -125,7 +124,7 @@ def _evaluate(
 ) -> MetaEvalResult:
     """
     The meta-test of a finished run, cached in the run folder: a re-run of the benchmark (another seed added)
-    re-evaluates only the runs whose ``model.zip`` changed since (same protocol, same seed, same numbers).
+    re-evaluates only the models (``model.zip``, ``best/``) that changed since (same protocol, same seed, same numbers).
     Any change to the package's code invalidates the cache.
 
     :param model: the run's model to evaluate, relative to ``folder`` (default: the final ``model.zip``), with
@@ -171,19 +170,23 @@ def _metaworld_name(env_id: str, run: Run) -> str | None:
     return str(kwargs["task_name"])
 
 
-def _evaluate_metaworld(folder: Path, env_id: str) -> dict[str, Any] | None:
+def _evaluate_metaworld(folder: Path, env_id: str, model: Path | None = None) -> dict[str, Any] | None:
     """
     MetaWorld's own evaluator (``metaworld.evaluation``, 50 episodes per held-out task class) on a finished
     ML1/ML45 run, cached like :func:`_evaluate`; ``None`` for the other envs.
+
+    :param model: as in :func:`_evaluate`
     """
     run = Run.from_folder(folder)
     name = _metaworld_name(env_id, run)
     if name is None:
         return None
-    key, cache = _cache_file(folder, ["metaworld.evaluation", name])
+    key, cache = _cache_file(folder, ["metaworld.evaluation", name], model)
     if cache.exists():
         return dict(json.loads(cache.read_text())["result"])
-    result = evaluate_metaworld(run.load_model(device="cpu"), name, num_episodes=50, normalization=run.normalization())
+    path = folder / model if model is not None else None
+    loaded = run.load_model(path, device="cpu")
+    result = evaluate_metaworld(loaded, name, num_episodes=50, normalization=run.normalization(path))
     summary = {"name": name, "num_episodes": 50, "mean_success_rate": float(result["mean_success_rate"])}
     summary["mean_return"] = float(result["mean_return"])
     cache.parent.mkdir(exist_ok=True)
@@ -264,17 +267,26 @@ def _check_variant(folder: Path, env_kwargs: dict[str, Any], params: dict[str, A
             raise SystemExit(f"{folder} was trained with {key}={hyperparams.get(key)!r}, not --params {key}:{value!r}")
 
 
+def _model_steps(path: Path) -> int:
+    """The step count saved in an SB3 model zip (its ``data`` entry)."""
+    with zipfile.ZipFile(path) as archive:
+        return int(json.loads(archive.read("data"))["num_timesteps"])
+
+
 def _selection(folder: Path) -> dict[str, Any] | None:
     """
     How the run's ``best/`` model was picked, if it was picked without the held-out tasks: every meta-evaluation
     in ``meta_eval.jsonl`` ran on the train split (``--validation-tasks``). ``MetaEvalCallback`` keeps the first
-    model to reach the highest score, so that is the evaluation named here.
+    model to reach the highest score, so that is the evaluation named here, and ``best/`` must be its model.
 
-    :param folder: a finished run's folder
+    :param folder: a run's folder
     :return: ``None`` if the run has no meta-evaluations or any of them ran on the held-out tasks (its ``best/``
         would be picked on the meta-test tasks themselves), else ``steps`` and ``score`` of the pick, the
-        validation's ``n_tasks`` and ``n_episodes``, and the whole validation curve (``curve``: step, score pairs)
-    :raises SystemExit: if the evaluations are on the train split but ``best/`` is missing
+        validation's ``n_tasks``, ``n_episodes`` and ``seed``, its frequency ``every`` (steps between the first
+        two evaluations) and the whole validation curve (``curve``: step, score pairs in the order evaluated)
+    :raises SystemExit: if the evaluations are on the train split but ``best/`` is missing or holds the model of
+        another step (a run killed between logging an evaluation and saving its model), or the evaluations do
+        not all share one rule (tasks, episodes, seed: a run resumed with other settings)
     """
     log = folder / "meta_eval.jsonl"
     if not log.exists():
@@ -282,34 +294,58 @@ def _selection(folder: Path) -> dict[str, Any] | None:
     records = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
     if not records or any(record["split"] != "train" for record in records):
         return None
+    rules = {(record["n_tasks"], record["n_episodes"], record.get("seed")) for record in records}
+    if len(rules) > 1:
+        raise SystemExit(f"{log} mixes validation rules (n_tasks, n_episodes, seed) {sorted(rules, key=str)}: one per run")
     if not (folder / BEST_MODEL).exists():
         raise SystemExit(f"{folder} was validated on the train split but has no {BEST_MODEL}")
     best = max(records, key=lambda record: record["score"])  # max keeps the first of equal scores, as the callback
+    saved = _model_steps(folder / BEST_MODEL)
+    if saved != best["timesteps"]:
+        raise SystemExit(
+            f"{folder / BEST_MODEL} is the model of {saved} steps, but the best validation in {log} is at "
+            f"{best['timesteps']} steps: the run was stopped between the two, and its best/ is not that pick"
+        )
+    steps = [int(record["timesteps"]) for record in records]
     return {
         "steps": int(best["timesteps"]),
         "score": float(best["score"]),
         "n_tasks": int(best["n_tasks"]),
         "n_episodes": int(best["n_episodes"]),
-        "curve": [[int(record["timesteps"]), float(record["score"])] for record in records],
+        "seed": best.get("seed"),
+        "every": steps[1] - steps[0] if len(steps) > 1 else steps[0],
+        "curve": [[step, float(record["score"])] for step, record in zip(steps, records, strict=True)],
     }
 
 
 def _check_validation(folder: Path, n_tasks: int, n_episodes: int) -> None:
     """
-    Refuse a finished run whose checkpoint selection is not the command's ``--validation-tasks`` /
-    ``--validation-episodes`` (one results file, one selection rule).
+    Refuse a run whose checkpoint selection is not the command's ``--validation-tasks`` /
+    ``--validation-episodes`` (one results file, one selection rule); run before resuming and before reporting.
 
-    :raises SystemExit: naming the folder and what its meta-evaluations were
+    :param folder: a run folder (a run with no meta-evaluations yet passes)
+    :param n_tasks: the command's ``--validation-tasks`` (0: the runs monitor held-out tasks)
+    :param n_episodes: the command's ``--validation-episodes``
+    :raises SystemExit: naming the folder, what its meta-evaluations were and the options that would match
     """
+    log = folder / "meta_eval.jsonl"
+    records = [json.loads(line) for line in log.read_text().splitlines() if line.strip()] if log.exists() else []
+    if not records:
+        return
     selection = _selection(folder)
     if n_tasks == 0:
         if selection is not None:
-            raise SystemExit(f"{folder} was validated on the train split: give its --validation-tasks")
+            raise SystemExit(
+                f"{folder} was validated on {selection['n_tasks']} training-distribution tasks x "
+                f"{selection['n_episodes']} episodes: give --validation-tasks {selection['n_tasks']} "
+                f"--validation-episodes {selection['n_episodes']}"
+            )
         return
     if selection is None:
+        splits = sorted({record["split"] for record in records})
         raise SystemExit(
-            f"{folder} was not meta-evaluated on the train split only (its best/ was picked on held-out tasks, or "
-            "there is none): it cannot report a validated pick"
+            f"{folder} was meta-evaluated on the {'/'.join(splits)} split (its best/ is picked on held-out tasks): "
+            f"it cannot report a pick validated on {n_tasks} training-distribution tasks; give it its own --runs-folder"
         )
     if (selection["n_tasks"], selection["n_episodes"]) != (n_tasks, n_episodes):
         raise SystemExit(
@@ -318,18 +354,23 @@ def _check_validation(folder: Path, n_tasks: int, n_episodes: int) -> None:
         )
 
 
-def _validation_kwargs(n_tasks: int, n_episodes: int) -> dict[str, Any]:
+def _validation_kwargs(n_tasks: int, n_episodes: int | None) -> dict[str, Any]:
     """
-    The ``train`` keyword arguments of ``--validation-tasks`` / ``--validation-episodes``: meta-evaluate (and keep
-    ``best/``) on the train split; none for 0 tasks (the default held-out monitoring).
+    The ``train`` keyword arguments of ``--validation-tasks`` / ``--validation-episodes``.
 
-    :raises SystemExit: for fewer than 0 tasks or 1 episode
+    :param n_tasks: training-distribution tasks per validation (0: none, the default held-out monitoring)
+    :param n_episodes: episodes per validation task (``None``: 1)
+    :return: ``meta_eval_split="train"`` with those tasks and episodes, or nothing for 0 tasks
+    :raises SystemExit: for fewer than 0 tasks or 1 episode, or episodes given without tasks
     """
-    if n_tasks < 0 or n_episodes < 1:
-        raise SystemExit(f"--validation-tasks {n_tasks} --validation-episodes {n_episodes}: need tasks >= 0 and episodes >= 1")
+    if n_tasks == 0 and n_episodes is not None:
+        raise SystemExit(f"--validation-episodes {n_episodes} needs --validation-tasks (a number of tasks > 0)")
+    episodes = 1 if n_episodes is None else n_episodes
+    if n_tasks < 0 or episodes < 1:
+        raise SystemExit(f"--validation-tasks {n_tasks} --validation-episodes {episodes}: need tasks >= 0 and episodes >= 1")
     if not n_tasks:
         return {}
-    return {"meta_eval_split": "train", "meta_eval_tasks": n_tasks, "meta_eval_episodes": n_episodes}
+    return {"meta_eval_split": "train", "meta_eval_tasks": n_tasks, "meta_eval_episodes": episodes}
 
 
 def _add_validated_row(
@@ -338,24 +379,30 @@ def _add_validated_row(
     seed: int,
     folder: Path,
     env_id: str,
-    budget: int,
+    selection: dict[str, Any],
     ood: dict[str, Any] | None,
 ) -> dict[str, Any]:
     """
-    Meta-test a validated run's ``best/`` model (:func:`_selection`) and add it to ``methods[f"{method}_best"]``:
-    its returns and success per episode index, its OOD returns, the step it was picked at, its validation score
-    and the whole validation curve, under a ``selection`` line saying how it was picked.
+    Meta-test a validated run's ``best/`` model and add it to ``methods[f"{method}_best"]``: its returns and
+    success per episode index, its OOD returns and MetaWorld evaluation where the final model has them, the step
+    it was picked at, its validation score and the whole validation curve, under a ``selection`` line saying how
+    it was picked.
 
-    :return: the meta-test's ``to_dict()`` (for the plots)
+    :param methods: the report's methods, added to in place
+    :param method: the run's method
+    :param seed: the run's seed
+    :param folder: the run folder
+    :param env_id: the env of the meta-test
+    :param selection: the run's :func:`_selection`
+    :param ood: OOD env kwargs, or ``None``
+    :return: the held-out meta-test's ``to_dict()`` (for the plots)
     """
-    selection = _selection(folder)
-    assert selection is not None
     best = _evaluate(folder, env_id, None, features=False, model=BEST_MODEL)
     row = methods.setdefault(f"{method}_best", {"seeds": [], "meta_test_returns": [], "meta_test_success": []})
     row["selection"] = (
         f"best/ (MetaEvalCallback): the first of the highest-scoring models of meta-evaluations every "
-        f"{max(budget // 20, 1)} steps on {selection['n_tasks']} training-distribution tasks x "
-        f"{selection['n_episodes']} episodes (score: mean success, else mean return)"
+        f"{selection['every']} steps on {selection['n_tasks']} training-distribution tasks x "
+        f"{selection['n_episodes']} episodes, seed {selection['seed']} (score: mean success, else mean return)"
     )
     row["seeds"].append(seed)
     row["meta_test_returns"].append(best.returns_per_episode)
@@ -365,6 +412,9 @@ def _add_validated_row(
         row.setdefault("ood_returns", []).append(
             _evaluate(folder, env_id, ood, features=False, model=BEST_MODEL).returns_per_episode
         )
+    metaworld_result = _evaluate_metaworld(folder, env_id, model=BEST_MODEL)
+    if metaworld_result is not None:
+        row.setdefault("metaworld_evaluation", []).append(metaworld_result)
     row.setdefault("selected_steps", []).append(selection["steps"])
     row.setdefault("validation_score", []).append(selection["score"])
     row.setdefault("validation_curve", []).append(selection["curve"])
@@ -428,7 +478,7 @@ def main() -> None:
         "also report the best of those models as '<method>_best' (0: monitor on 5 held-out tasks x 2 episodes, "
         "report the final model only)",
     )
-    parser.add_argument("--validation-episodes", type=int, default=1, help="episodes per validation task")
+    parser.add_argument("--validation-episodes", type=int, default=None, help="episodes per validation task (default 1)")
     args = parser.parse_args()
     _package_hash()  # now, before any training: the cache keys must name the code this process has imported
     ood = key_values([args.ood], strings=False) if args.ood else None
@@ -443,6 +493,8 @@ def main() -> None:
         if args.eval_only or _finished(folder, args.budget):
             continue
         resume = any((folder / "checkpoints").glob("rl_model_*_steps.zip"))
+        if resume:  # before any training: a resumed run keeps the selection rule it started with
+            _check_validation(folder, args.validation_tasks, validation.get("meta_eval_episodes", 1))
         print(f"== {method} seed {seed}: {'resuming' if resume else 'training'} to {args.budget} steps", flush=True)
         train(
             args.env_id,
@@ -468,7 +520,7 @@ def main() -> None:
             print(f"-- {method} seed {seed} not finished: left out of the results", flush=True)
             continue
         _check_variant(folder, env_kwargs, params)
-        _check_validation(folder, args.validation_tasks, args.validation_episodes)
+        _check_validation(folder, args.validation_tasks, validation.get("meta_eval_episodes", 1))
         result = _evaluate(folder, args.env_id, None, features=method == "trmrl" and seed == runs[0][1])
         entry = methods.setdefault(method, {"seeds": [], "meta_test_returns": [], "meta_test_success": [], "ood_returns": []})
         if not entry["seeds"]:  # the online-adaptation curve (reward per timestep) of the method's first seed
@@ -483,9 +535,10 @@ def main() -> None:
         if ood is not None:
             entry["ood_returns"].append(_evaluate(folder, args.env_id, ood, features=False).returns_per_episode)
         by_method.setdefault(method, []).append(result.to_dict())
-        if _selection(folder) is not None:  # best/, picked on training-distribution tasks: a second row
+        selection = _selection(folder)
+        if selection is not None:  # best/, picked on training-distribution tasks: a second row for the method
             by_method.setdefault(f"{method}_best", []).append(
-                _add_validated_row(methods, method, seed, folder, args.env_id, args.budget, ood)
+                _add_validated_row(methods, method, seed, folder, args.env_id, selection, ood)
             )
         if result.features is not None and result.feature_tasks is not None:
             key, values = task_scalar(result.per_task)

@@ -109,12 +109,13 @@ def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
                     f"{method} has params {piece_params!r} in {path} but {merged['params']!r} in {origin[method]}: "
                     "one configuration per method"
                 )
-            if "selection" in entry:  # a "<method>_best" row: one selection rule per row
-                if merged.setdefault("selection", entry["selection"]) != entry["selection"]:
-                    raise SystemExit(
-                        f"{method} is selected by {entry['selection']!r} in {path} but by {merged['selection']!r} in "
-                        f"{origin[method]}: one selection rule per method"
-                    )
+            if merged["seeds"] and merged.get("selection") != entry.get("selection"):  # "<method>_best" rows
+                raise SystemExit(
+                    f"{method} is selected by {entry.get('selection')!r} in {path} but by {merged.get('selection')!r} "
+                    f"in {origin[method]}: one selection rule per method"
+                )
+            if "selection" in entry:
+                merged["selection"] = entry["selection"]
             for seed in entry["seeds"]:
                 if seed in merged["seeds"]:
                     raise SystemExit(f"{method} seed {seed} appears twice ({path} and an earlier report)")
@@ -161,8 +162,10 @@ def read_piece(spec: str) -> tuple[str, dict[str, Any]]:
         if missing:
             raise SystemExit(f"{path} has no method {missing[0]!r} (it has {sorted(report['methods'])})")
         report["methods"] = {name: report["methods"][name] for name in names}
-        report["wall_time_s"] = {
-            run: seconds for run, seconds in report.get("wall_time_s", {}).items() if run.split(":")[0] in names
+        report["wall_time_s"] = {  # a run's time is "<method>:<seed>", also when only its "<method>_best" row is named
+            run: seconds
+            for run, seconds in report.get("wall_time_s", {}).items()
+            if {run.split(":")[0], run.split(":")[0] + "_best"} & set(names)
         }
     return spec, report
 

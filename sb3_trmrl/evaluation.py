@@ -357,7 +357,7 @@ class MetaEvalCallback(BaseCallback):
     :param env_id: the ``TrMRL-*`` id to evaluate on
     :param eval_freq: evaluate every ``eval_freq`` calls (each call is one step of every training env, as in
         SB3's ``EvalCallback``)
-    :param n_tasks: held-out tasks per evaluation (small keeps it cheap)
+    :param n_tasks: tasks of ``split`` per evaluation (small keeps it cheap)
     :param n_episodes: sequential episodes per task
     :param split: task split
     :param env_kwargs: the training env kwargs (its trial settings ``split``, ``task_index`` and

@@ -82,12 +82,29 @@ def _read_meta_eval(folder: Path) -> list[dict[str, Any]]:
         return [json.loads(line) for line in file if line.strip()]
 
 
+def meta_eval_title(runs: Sequence[str | os.PathLike]) -> str:
+    """
+    The title of the runs' meta-evaluation curves, by the split their ``meta_eval.jsonl`` records name, so that a
+    validation curve (``MetaEvalCallback`` on the train split) is never titled as a held-out meta-test.
+
+    :param runs: run folders
+    :return: the title
+    """
+    splits = {record["split"] for run in runs for record in _read_meta_eval(Path(run))}
+    if splits == {"train"}:
+        return "Validation (training-distribution tasks)"
+    if splits == {"train", "test"}:
+        return "Meta-evaluation (held-out or training-distribution tasks)"
+    return "Meta-test (held-out tasks)"
+
+
 def plot_learning_curve(
     runs: Sequence[str | os.PathLike], output: str | os.PathLike, labels: Sequence[str] | None = None
 ) -> None:
     """
-    Training return (``rollout/ep_rew_mean``, one trial) and meta-test return over env steps; several runs of
-    one label (seeds) are drawn as their mean with a min-max band.
+    Training return (``rollout/ep_rew_mean``, one trial) and meta-test return over env steps (the
+    ``meta_eval.jsonl`` of ``MetaEvalCallback``, titled by its split: held-out, or validation on training-distribution
+    tasks); several runs of one label (seeds) are drawn as their mean with a min-max band.
 
     :param runs: run folders
     :param output: PNG path
@@ -111,7 +128,7 @@ def plot_learning_curve(
             if len(curves) > 1:
                 axis.fill_between(grid, values.min(axis=0), values.max(axis=0), color=line.get_color(), alpha=0.2)
     train_axis.set(title="Training (train tasks)", xlabel="env steps", ylabel="return per trial")
-    test_axis.set(title="Meta-test (held-out tasks)", xlabel="env steps", ylabel="mean return per episode")
+    test_axis.set(title=meta_eval_title(runs), xlabel="env steps", ylabel="mean return per episode")
     for axis in (train_axis, test_axis):
         axis.grid(alpha=0.3)
         if axis.lines:

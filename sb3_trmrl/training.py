@@ -2,7 +2,8 @@
 
 A run folder ``<log_folder>/<method>/<env_id>_<seed>/`` holds ``config.yml`` (the resolved settings),
 ``checkpoints/`` (model + VecNormalize stats every ``save_freq`` steps), ``model.zip`` and
-``vecnormalize.pkl`` (final), ``best/`` (best meta-test model), ``meta_eval.jsonl``, ``progress*.csv`` and
+``vecnormalize.pkl`` (final), ``best/`` (the best model of the meta-evaluations during training, on held-out
+tasks or, with ``meta_eval_split="train"``, on training-distribution tasks), ``meta_eval.jsonl``, ``progress*.csv`` and
 TensorBoard event files.
 """
 
@@ -12,6 +13,7 @@ import glob
 import importlib
 import os
 import re
+import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -330,7 +332,7 @@ def train(
     :param verbose: SB3 verbosity
     :param overrides: entries that replace the config's (like the zoo's ``-params``)
     :param meta_eval_freq: meta-evaluate every ``meta_eval_freq`` env steps (0: never)
-    :param meta_eval_tasks: held-out tasks per meta-evaluation
+    :param meta_eval_tasks: tasks per meta-evaluation (of ``meta_eval_split``)
     :param meta_eval_episodes: episodes per task in a meta-evaluation
     :param meta_eval_split: the meta-evaluation's tasks: ``"test"`` (held-out) or ``"train"`` (training-distribution
         tasks, for selecting ``best/`` without looking at the held-out tasks)
@@ -358,9 +360,10 @@ def train(
     total = int(n_timesteps if n_timesteps is not None else float(hyperparams.get("n_timesteps", 1e6)))
     run = Run(env_id, method, algo, hyperparams, seed, folder)
     run.folder.mkdir(parents=True, exist_ok=True)
-    if checkpoint is None:  # a fresh run: logs of an earlier attempt that saved no model are stale
+    if checkpoint is None:  # a fresh run: logs (and a best/ model) of an earlier attempt that saved no model are stale
         for stale in [run.folder / "meta_eval.jsonl", *run.folder.glob("progress*.csv")]:
             stale.unlink(missing_ok=True)
+        shutil.rmtree(run.folder / "best", ignore_errors=True)
     if checkpoint is not None and checkpoint[1] is not None and not hyperparams.get("normalize"):
         raise ValueError(f"{checkpoint[1]} holds VecNormalize stats but the run's config has no 'normalize'")
 

@@ -82,17 +82,30 @@ def test_params_variant_is_checked(learning: ModuleType, tmp_path: Path) -> None
         learning._check_variant(folder, {"n_transitions": 5}, {})
 
 
-def _meta_eval_log(folder: Path, records: list[tuple[int, float, str]], best: bool = True) -> Path:
-    """A run's ``meta_eval.jsonl`` as ``MetaEvalCallback`` writes it (steps, score, split; 50 tasks x 1 episode)."""
+def _model_zip(path: Path, steps: int) -> Path:
+    """An SB3 model zip as far as the benchmarks read it: its ``data`` entry's step count."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("data", json.dumps({"num_timesteps": steps}))
+    return path
+
+
+def _meta_eval_log(
+    folder: Path, records: list[tuple[int, float, str]], best_steps: int | None = None, n_tasks: tuple[int, ...] = ()
+) -> Path:
+    """
+    A run's ``meta_eval.jsonl`` as ``MetaEvalCallback`` writes it (steps, score, split; 50 tasks x 1 episode unless
+    ``n_tasks`` gives each record's), and its ``best/`` model at ``best_steps`` (default: the first best score's).
+    """
     folder.mkdir(parents=True, exist_ok=True)
+    tasks = n_tasks or (50,) * len(records)
     lines = [
-        json.dumps({"timesteps": steps, "score": score, "split": split, "n_tasks": 50, "n_episodes": 1})
-        for steps, score, split in records
+        json.dumps({"timesteps": steps, "score": score, "split": split, "n_tasks": n, "n_episodes": 1, "seed": 0})
+        for (steps, score, split), n in zip(records, tasks, strict=True)
     ]
     (folder / "meta_eval.jsonl").write_text("\n".join(lines) + "\n")
-    if best:
-        (folder / "best").mkdir(exist_ok=True)
-        (folder / "best" / "best_model.zip").write_bytes(b"")
+    first_best = max(records, key=lambda record: record[1])[0]
+    _model_zip(folder / "best" / "best_model.zip", first_best if best_steps is None else best_steps)
     return folder
 
 
@@ -101,13 +114,22 @@ def test_selection_reads_the_first_best_validation(learning: ModuleType, tmp_pat
     selection = learning._selection(_meta_eval_log(tmp_path / "val", curve))
     assert selection is not None
     assert (selection["steps"], selection["score"]) == (200, 0.96)  # the callback keeps the first of a tie
-    assert (selection["n_tasks"], selection["n_episodes"]) == (50, 1)
+    assert (selection["n_tasks"], selection["n_episodes"], selection["seed"], selection["every"]) == (50, 1, 0, 100)
     assert selection["curve"] == [[100, 0.5], [200, 0.96], [300, 0.96], [400, 0.9]]
     # one evaluation on the held-out tasks makes best/ a pick on the meta-test tasks: no validated row
     assert learning._selection(_meta_eval_log(tmp_path / "mixed", [(100, 0.5, "train"), (200, 0.9, "test")])) is None
     assert learning._selection(tmp_path / "none") is None
+    lost = _meta_eval_log(tmp_path / "lost", curve)
+    (lost / "best" / "best_model.zip").unlink()
     with pytest.raises(SystemExit, match=r"validated on the train split but has no best/best_model.zip"):
-        learning._selection(_meta_eval_log(tmp_path / "lost", curve, best=False))
+        learning._selection(lost)
+    # stopped after logging the 300-step evaluation, before saving its model: best/ is still the 100-step pick
+    stopped = _meta_eval_log(tmp_path / "stopped", [(100, 0.5, "train"), (300, 0.9, "train")], best_steps=100)
+    with pytest.raises(SystemExit, match=r"model of 100 steps, but the best validation .* is at 300 steps"):
+        learning._selection(stopped)
+    resumed = _meta_eval_log(tmp_path / "resumed", curve[:2], n_tasks=(50, 20))  # resumed with other settings
+    with pytest.raises(SystemExit, match=r"mixes validation rules .*\(20, 1, 0\), \(50, 1, 0\)"):
+        learning._selection(resumed)
 
 
 def test_validation_rule_is_checked(learning: ModuleType, tmp_path: Path) -> None:
@@ -115,16 +137,53 @@ def test_validation_rule_is_checked(learning: ModuleType, tmp_path: Path) -> Non
     monitored = _meta_eval_log(tmp_path / "test", [(100, 0.5, "test")])
     learning._check_validation(validated, 50, 1)
     learning._check_validation(monitored, 0, 1)
-    with pytest.raises(SystemExit, match=r"test was not meta-evaluated on the train split only"):
+    learning._check_validation(tmp_path / "not_started", 50, 1)  # nothing evaluated yet: any rule may start it
+    with pytest.raises(SystemExit, match=r"test was meta-evaluated on the test split .* on 50 training-distribution"):
         learning._check_validation(monitored, 50, 1)
-    with pytest.raises(SystemExit, match=r"val was validated on the train split: give its --validation-tasks"):
+    with pytest.raises(SystemExit, match=r"val was validated on 50 training-distribution tasks x 1 episodes: give --valid"):
         learning._check_validation(validated, 0, 1)
     with pytest.raises(SystemExit, match=r"validated on 50 tasks x 1 episodes, not --validation-tasks 20"):
         learning._check_validation(validated, 20, 1)
-    assert learning._validation_kwargs(0, 1) == {}
-    assert learning._validation_kwargs(50, 1) == {"meta_eval_split": "train", "meta_eval_tasks": 50, "meta_eval_episodes": 1}
-    with pytest.raises(SystemExit, match=r"--validation-tasks 50 --validation-episodes 0: need"):
-        learning._validation_kwargs(50, 0)
+    assert learning._validation_kwargs(0, None) == {}
+    assert learning._validation_kwargs(50, None) == {
+        "meta_eval_split": "train",
+        "meta_eval_tasks": 50,
+        "meta_eval_episodes": 1,
+    }
+    assert learning._validation_kwargs(50, 3)["meta_eval_episodes"] == 3
+    for tasks, episodes, error in ((50, 0, "need tasks >= 0 and episodes >= 1"), (-1, None, "--validation-tasks -1")):
+        with pytest.raises(SystemExit, match=error):
+            learning._validation_kwargs(tasks, episodes)
+    with pytest.raises(SystemExit, match=r"--validation-episodes 2 needs --validation-tasks"):
+        learning._validation_kwargs(0, 2)
+
+
+def test_best_model_is_evaluated_with_its_own_stats(
+    learning: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``model=BEST_MODEL`` meta-tests ``best/best_model.zip`` with the stats saved beside it, in its own cache entry."""
+    folder = _config(tmp_path / "run", {"normalize": "dict(norm_obs_keys=['transitions'])"})
+    _model_zip(folder / "model.zip", 2000)
+    _model_zip(folder / "best" / "best_model.zip", 1900)
+    (folder / "vecnormalize.pkl").write_text("final")
+    (folder / "best" / "best_model_vecnormalize.pkl").write_text("best")
+    seen: list[tuple[str, str]] = []
+
+    def evaluate_meta(model: str, env_id: str, **kwargs: object) -> SimpleNamespace:
+        seen.append((model, str(kwargs["normalization"])))
+        return SimpleNamespace(features=None, feature_tasks=None, to_dict=lambda: {"model": model})
+
+    monkeypatch.setattr(learning, "evaluate_meta", evaluate_meta)
+    monkeypatch.setattr(learning.Run, "load_model", lambda self, path=None, device="auto": str(path or "model.zip"))
+    learning._evaluate(folder, "TrMRL-PointGoal-v0", None, features=False, model=learning.BEST_MODEL)
+    learning._evaluate(folder, "TrMRL-PointGoal-v0", None, features=False)
+    assert seen == [
+        (str(folder / "best" / "best_model.zip"), str(folder / "best" / "best_model_vecnormalize.pkl")),
+        ("model.zip", str(folder / "vecnormalize.pkl")),
+    ]
+    final_key, final_file = learning._cache_file(folder, ["x"])
+    best_key, best_file = learning._cache_file(folder, ["x"], learning.BEST_MODEL)
+    assert final_file != best_file and "best/best_model.zip" in best_key and "best_model" not in final_key
 
 
 def test_overrides_merge_params_and_env_kwargs(learning: ModuleType) -> None:
@@ -290,6 +349,9 @@ def test_merge_reports_joins_validated_rows(merge: ModuleType) -> None:
     pieces[1][1]["methods"]["trmrl_best"]["selection"] = "another rule"
     with pytest.raises(SystemExit, match=r"trmrl_best is selected by 'another rule' in s4.json"):
         merge.merge(pieces)
+    del pieces[1][1]["methods"]["trmrl_best"]["selection"]  # a row without a rule does not join one with a rule
+    with pytest.raises(SystemExit, match=r"trmrl_best is selected by None in s4.json"):
+        merge.merge(pieces)
 
 
 def test_merge_reports_refuses_tables_that_do_not_join(merge: ModuleType) -> None:
@@ -395,15 +457,17 @@ def test_learning_reports_the_validated_pick_beside_the_final_model(tmp_path: Pa
     output = tmp_path / "report.json"
     command = [sys.executable, str(ROOT / "benchmarks" / "learning.py"), "TrMRL-PointGoal-v0", "--budget", "800"]
     command += ["--runs", "trmrl:0", "--params", *tiny, "--runs-folder", str(tmp_path / "runs"), "--output", str(output)]
-    subprocess.run([*command, "--validation-tasks", "2"], check=True, cwd=ROOT, capture_output=True)
+    done = subprocess.run([*command, "--validation-tasks", "2"], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
     report = json.loads(output.read_text())
     row, folder = report["methods"]["trmrl_best"], tmp_path / "runs" / "trmrl" / "TrMRL-PointGoal-v0_0"
     records = [json.loads(line) for line in (folder / "meta_eval.jsonl").read_text().splitlines()]
     assert {record["split"] for record in records} == {"train"} and {record["n_tasks"] for record in records} == {2}
-    assert row["seeds"] == [0] and row["selected_steps"][0] in [record["timesteps"] for record in records]
+    with zipfile.ZipFile(folder / "best" / "best_model.zip") as archive:  # the row is best/'s model, not model.zip's
+        assert row["seeds"] == [0] and row["selected_steps"] == [json.loads(archive.read("data"))["num_timesteps"]]
     assert "2 training-distribution tasks x 1 episodes" in row["selection"]
     assert len(row["meta_test_returns"][0]) == len(report["methods"]["trmrl"]["meta_test_returns"][0]) == 6
     assert set(report["summary"]) == {"trmrl", "trmrl_best"}
     # reporting the same runs without the rule is refused, not mislabelled (the other refusals: the test above)
     failed = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
-    assert failed.returncode != 0 and "give its --validation-tasks" in failed.stderr
+    assert failed.returncode != 0 and "give --validation-tasks 2 --validation-episodes 1" in failed.stderr

@@ -208,6 +208,18 @@ def test_train_can_meta_evaluate_on_the_train_split(tmp_path):
     assert (folder / "best" / "best_model.zip").exists()
 
 
+def test_fresh_run_drops_an_earlier_attempts_logs_and_best(tmp_path):
+    """A run that saved no model leaves logs and a best/ behind; a fresh run in its folder must not report them."""
+    folder = tmp_path / "trmrl" / f"{ENV_ID}_0"
+    (folder / "best").mkdir(parents=True)
+    for stale in ("meta_eval.jsonl", "progress.csv", "best/best_model.zip", "best/best_model_vecnormalize.pkl"):
+        (folder / stale).write_text("stale")
+    _, run = train(ENV_ID, n_timesteps=80, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=TINY)
+    assert run.folder == folder and (folder / "model.zip").exists()
+    assert not (folder / "best").exists() and not (folder / "meta_eval.jsonl").exists()  # no meta-evaluation this time
+    assert (folder / "progress.csv").read_text() != "stale"
+
+
 def test_resume_without_checkpoint(tmp_path):
     with pytest.raises(ValueError, match="no checkpoint"):
         train(ENV_ID, n_timesteps=80, log_folder=tmp_path, resume=True, progress_bar=False, verbose=0, overrides=TINY)
