@@ -49,7 +49,7 @@ import yaml
 
 import sb3_trmrl
 from sb3_trmrl.cli import key_values
-from sb3_trmrl.evaluation import MetaEvalResult, evaluate_meta
+from sb3_trmrl.evaluation import MetaEvalResult, evaluate_meta, read_meta_eval_log
 from sb3_trmrl.metaworld_evaluation import evaluate_metaworld
 from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
 from sb3_trmrl.training import CONFIG_DIR, METHODS, Run, load_hyperparams, train
@@ -289,9 +289,7 @@ def _selection(folder: Path) -> dict[str, Any] | None:
         not all share one rule (tasks, episodes, seed: a run resumed with other settings)
     """
     log = folder / "meta_eval.jsonl"
-    if not log.exists():
-        return None
-    records = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+    records = read_meta_eval_log(log)
     if not records or any(record["split"] != "train" for record in records):
         return None
     rules = {(record["n_tasks"], record["n_episodes"], record.get("seed")) for record in records}
@@ -328,8 +326,7 @@ def _check_validation(folder: Path, n_tasks: int, n_episodes: int) -> None:
     :param n_episodes: the command's ``--validation-episodes``
     :raises SystemExit: naming the folder, what its meta-evaluations were and the options that would match
     """
-    log = folder / "meta_eval.jsonl"
-    records = [json.loads(line) for line in log.read_text().splitlines() if line.strip()] if log.exists() else []
+    records = read_meta_eval_log(folder / "meta_eval.jsonl")
     if not records:
         return
     selection = _selection(folder)

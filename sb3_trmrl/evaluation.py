@@ -26,6 +26,7 @@ __all__ = [
     "check_env_id",
     "evaluate_meta",
     "make_eval_vec_env",
+    "read_meta_eval_log",
     "spread_indices",
     "task_rollout",
 ]
@@ -347,6 +348,21 @@ def _summarise(
     )
 
 
+def read_meta_eval_log(path: str | os.PathLike) -> list[dict[str, Any]]:
+    """
+    The records of a :class:`MetaEvalCallback` log (``meta_eval.jsonl`` in a run folder): one dict per
+    evaluation, in the order evaluated (``timesteps``, ``score``, ``split``, ``n_tasks``, ``n_episodes``, ``seed``
+    and the result's ``to_dict()``).
+
+    :param path: the JSON-lines file
+    :return: its records; none when the file does not exist (a run that has not meta-evaluated yet)
+    """
+    if not os.path.exists(path):
+        return []
+    with open(path) as file:
+        return [json.loads(line) for line in file if line.strip()]
+
+
 class MetaEvalCallback(BaseCallback):
     """
     Run :func:`evaluate_meta` every ``eval_freq`` calls during ``learn`` and log ``meta_test/return_ep{k}``
@@ -396,10 +412,8 @@ class MetaEvalCallback(BaseCallback):
         self.best_model_save_path, self.log_path = best_model_save_path, log_path
         self.best_score = -np.inf
         self.last_result: MetaEvalResult | None = None
-        if log_path is not None and os.path.exists(log_path):  # resuming: keep the best score seen so far
-            with open(log_path) as file:
-                scores = [json.loads(line)["score"] for line in file if line.strip()]
-            self.best_score = max(scores, default=-np.inf)
+        if log_path is not None:  # resuming: keep the best score seen so far
+            self.best_score = max((record["score"] for record in read_meta_eval_log(log_path)), default=-np.inf)
 
     def _on_step(self) -> bool:
         if self.n_calls % self.eval_freq == 0:

@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from sb3_trmrl.evaluation import read_meta_eval_log
+
 __all__ = [
     "plot_adaptation",
     "plot_learning_curve",
@@ -74,14 +76,6 @@ def _read_progress(folder: Path) -> tuple[np.ndarray, np.ndarray]:
     return steps, np.array([points[s] for s in steps])
 
 
-def _read_meta_eval(folder: Path) -> list[dict[str, Any]]:
-    path = folder / "meta_eval.jsonl"
-    if not path.exists():
-        return []
-    with open(path) as file:
-        return [json.loads(line) for line in file if line.strip()]
-
-
 def meta_eval_title(runs: Sequence[str | os.PathLike]) -> str:
     """
     The title of the runs' meta-evaluation curves, by the split their ``meta_eval.jsonl`` records name, so that a
@@ -90,7 +84,7 @@ def meta_eval_title(runs: Sequence[str | os.PathLike]) -> str:
     :param runs: run folders
     :return: the title
     """
-    splits = {record["split"] for run in runs for record in _read_meta_eval(Path(run))}
+    splits = {record["split"] for run in runs for record in read_meta_eval_log(Path(run) / "meta_eval.jsonl")}
     if splits == {"train"}:
         return "Validation (training-distribution tasks)"
     if splits == {"train", "test"}:
@@ -139,7 +133,7 @@ def plot_learning_curve(
 
 
 def _meta_curve(folder: Path) -> tuple[np.ndarray, np.ndarray]:
-    records = _read_meta_eval(folder)
+    records = read_meta_eval_log(folder / "meta_eval.jsonl")
     return np.array([r["timesteps"] for r in records]), np.array([np.mean(r["returns_per_episode"]) for r in records])
 
 
@@ -241,7 +235,7 @@ def plot_run(folder: str | os.PathLike) -> list[Path]:
     out = folder / "plots"
     out.mkdir(exist_ok=True)
     written = []
-    if _read_progress(folder)[0].size or _read_meta_eval(folder):
+    if _read_progress(folder)[0].size or read_meta_eval_log(folder / "meta_eval.jsonl"):
         plot_learning_curve([folder], out / "learning_curve.png", labels=[folder.parent.name])
         written.append(out / "learning_curve.png")
     evaluation = folder / "meta_test.json"
