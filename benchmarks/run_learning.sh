@@ -120,3 +120,11 @@ $PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --runs oracle:0 --
 # ML1-Reach fresh-goal seed 2: a validation curve on 50 goals drawn fresh from the training distribution (checkpoint selection
 # without the held-out goals; session 11):
 $PY benchmarks/checkpoint_curve.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2 --from-steps 1000000 --n-tasks 50 --n-episodes 1 --split train --output benchmarks/results/ml1_reach_fresh_n20.validation_50goals_seed2.json
+# session 12: ML1-Reach fresh goals, seed 3, on the id itself, with best/ kept on 50 training-distribution goals
+# (MetaEvalCallback on the train split every 100k steps; the held-out goals are never seen before the report).
+# It was trained with "$PY -m sb3_trmrl train TrMRL-ML1-Reach-Fresh-v0 --seed 3 --save-freq 100000 --eval-freq 100000
+# --eval-split train --eval-tasks 50 --eval-episodes 1 --log-folder benchmarks/runs_reach_fresh_val --no-progress
+# --device cpu --verbose 0", the same train() call the learning.py line makes for a missing run; that line then
+# reports the final model and best/ under the held-out protocol; last, both on all 50 held-out goals:
+$PY benchmarks/learning.py TrMRL-ML1-Reach-Fresh-v0 --budget 2000000 --runs trmrl:3 --validation-tasks 50 --runs-folder benchmarks/runs_reach_fresh_val --output benchmarks/results/ml1_reach_fresh_validated.json
+for m in model best/best_model; do $PY -m sb3_trmrl evaluate benchmarks/runs_reach_fresh_val/trmrl/TrMRL-ML1-Reach-Fresh-v0_3/$m.zip TrMRL-ML1-Reach-Fresh-v0 --n-tasks 50 --n-episodes 1 --output benchmarks/results/ml1_reach_fresh_validated.$(basename $m)_50goals_seed3.json; done
