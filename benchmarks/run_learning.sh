@@ -127,5 +127,8 @@ $PY benchmarks/checkpoint_curve.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Rea
 # reports the final model and best/ under the held-out protocol; last, both on all 50 held-out goals:
 $PY benchmarks/learning.py TrMRL-ML1-Reach-Fresh-v0 --budget 2000000 --runs trmrl:3 --validation-tasks 50 --runs-folder benchmarks/runs_reach_fresh_val --output benchmarks/results/ml1_reach_fresh_validated.json
 for m in model best/best_model; do $PY -m sb3_trmrl evaluate benchmarks/runs_reach_fresh_val/trmrl/TrMRL-ML1-Reach-Fresh-v0_3/$m.zip TrMRL-ML1-Reach-Fresh-v0 --n-tasks 50 --n-episodes 1 --output benchmarks/results/ml1_reach_fresh_validated.$(basename $m)_50goals_seed3.json; done
+# the same with stochastic actions (not the protocol), and seed 2's final model likewise:
+for m in model best/best_model; do $PY -m sb3_trmrl evaluate benchmarks/runs_reach_fresh_val/trmrl/TrMRL-ML1-Reach-Fresh-v0_3/$m.zip TrMRL-ML1-Reach-Fresh-v0 --n-tasks 50 --n-episodes 1 --stochastic --output benchmarks/results/ml1_reach_fresh_validated.$(basename $m)_50goals_stochastic_seed3.json; done
+$PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2/model.zip TrMRL-ML1-Reach-v0 --n-tasks 50 --n-episodes 1 --stochastic --output benchmarks/results/ml1_reach_fresh_n20.final_50goals_stochastic_seed2.json
 # ML1-Push memoryless MLP at 2 M steps (session 12), in the same report as the oracle:
 $PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --runs oracle:0 mlp:0 --runs-folder benchmarks/runs_push --output benchmarks/results/ml1_push.json
