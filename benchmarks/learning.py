@@ -316,7 +316,7 @@ def _selection(folder: Path) -> dict[str, Any] | None:
     }
 
 
-def _check_validation(folder: Path, n_tasks: int, n_episodes: int) -> None:
+def _check_validation(folder: Path, n_tasks: int, n_episodes: int) -> dict[str, Any] | None:
     """
     Refuse a run whose checkpoint selection is not the command's ``--validation-tasks`` /
     ``--validation-episodes`` (one results file, one selection rule); run before resuming and before reporting.
@@ -324,11 +324,12 @@ def _check_validation(folder: Path, n_tasks: int, n_episodes: int) -> None:
     :param folder: a run folder (a run with no meta-evaluations yet passes)
     :param n_tasks: the command's ``--validation-tasks`` (0: the runs monitor held-out tasks)
     :param n_episodes: the command's ``--validation-episodes``
+    :return: the run's :func:`_selection` (``None``: not validated on the train split, or not evaluated yet)
     :raises SystemExit: naming the folder, what its meta-evaluations were and the options that would match
     """
     records = read_meta_eval_log(folder / "meta_eval.jsonl")
     if not records:
-        return
+        return None
     selection = _selection(folder)
     if n_tasks == 0:
         if selection is not None:
@@ -337,7 +338,7 @@ def _check_validation(folder: Path, n_tasks: int, n_episodes: int) -> None:
                 f"{selection['n_episodes']} episodes: give --validation-tasks {selection['n_tasks']} "
                 f"--validation-episodes {selection['n_episodes']}"
             )
-        return
+        return None
     if selection is None:
         splits = sorted({record["split"] for record in records})
         raise SystemExit(
@@ -349,6 +350,7 @@ def _check_validation(folder: Path, n_tasks: int, n_episodes: int) -> None:
             f"{folder} was validated on {selection['n_tasks']} tasks x {selection['n_episodes']} episodes, not "
             f"--validation-tasks {n_tasks} --validation-episodes {n_episodes}"
         )
+    return selection
 
 
 def _validation_kwargs(n_tasks: int, n_episodes: int | None) -> dict[str, Any]:
@@ -485,13 +487,14 @@ def main() -> None:
     root: Path = args.runs_folder
     runs = [(method, int(seed)) for spec in args.runs for method, seeds in [spec.split(":")] for seed in seeds.split(",")]
     validation = _validation_kwargs(args.validation_tasks, args.validation_episodes)
+    validation_episodes = validation.get("meta_eval_episodes", 1)
     for method, seed in runs:
         folder = root / method / f"{args.env_id}_{seed}"
         if args.eval_only or _finished(folder, args.budget):
             continue
         resume = any((folder / "checkpoints").glob("rl_model_*_steps.zip"))
         if resume:  # before any training: a resumed run keeps the selection rule it started with
-            _check_validation(folder, args.validation_tasks, validation.get("meta_eval_episodes", 1))
+            _check_validation(folder, args.validation_tasks, validation_episodes)
         print(f"== {method} seed {seed}: {'resuming' if resume else 'training'} to {args.budget} steps", flush=True)
         train(
             args.env_id,
@@ -517,7 +520,7 @@ def main() -> None:
             print(f"-- {method} seed {seed} not finished: left out of the results", flush=True)
             continue
         _check_variant(folder, env_kwargs, params)
-        _check_validation(folder, args.validation_tasks, validation.get("meta_eval_episodes", 1))
+        selection = _check_validation(folder, args.validation_tasks, validation_episodes)  # before any evaluation
         result = _evaluate(folder, args.env_id, None, features=method == "trmrl" and seed == runs[0][1])
         entry = methods.setdefault(method, {"seeds": [], "meta_test_returns": [], "meta_test_success": [], "ood_returns": []})
         if not entry["seeds"]:  # the online-adaptation curve (reward per timestep) of the method's first seed
@@ -532,7 +535,6 @@ def main() -> None:
         if ood is not None:
             entry["ood_returns"].append(_evaluate(folder, args.env_id, ood, features=False).returns_per_episode)
         by_method.setdefault(method, []).append(result.to_dict())
-        selection = _selection(folder)
         if selection is not None:  # best/, picked on training-distribution tasks: a second row for the method
             by_method.setdefault(f"{method}_best", []).append(
                 _add_validated_row(methods, method, seed, folder, args.env_id, selection, ood)
