@@ -49,7 +49,7 @@ import yaml
 
 import sb3_trmrl
 from sb3_trmrl.cli import key_values
-from sb3_trmrl.evaluation import MetaEvalResult, evaluate_meta, read_meta_eval_log
+from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalResult, evaluate_meta, read_meta_eval_log
 from sb3_trmrl.metaworld_evaluation import evaluate_metaworld
 from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
 from sb3_trmrl.training import CONFIG_DIR, METHODS, Run, load_hyperparams, train
@@ -120,7 +120,12 @@ def _cache_file(folder: Path, parts: list[Any], model: Path | None = None) -> tu
 
 
 def _evaluate(
-    folder: Path, env_id: str, env_kwargs: dict[str, Any] | None, features: bool, model: Path | None = None
+    folder: Path,
+    env_id: str,
+    env_kwargs: dict[str, Any] | None,
+    features: bool,
+    model: Path | None = None,
+    protocol: str = "paper",
 ) -> MetaEvalResult:
     """
     The meta-test of a finished run, cached in the run folder: a re-run of the benchmark (another seed added)
@@ -129,9 +134,12 @@ def _evaluate(
 
     :param model: the run's model to evaluate, relative to ``folder`` (default: the final ``model.zip``), with
         the VecNormalize stats saved beside it
+    :param protocol: a :data:`~sb3_trmrl.evaluation.META_TEST_PROTOCOLS` name (default: the paper's 20 x 6 test)
     """
     run = Run.from_folder(folder)
-    key, cache = _cache_file(folder, [env_id, repr(sorted((env_kwargs or {}).items())), features], model)
+    parts = [env_id, repr(sorted((env_kwargs or {}).items())), features]
+    named = [] if protocol == "paper" else [protocol]  # the paper test's keys predate the option: unchanged
+    key, cache = _cache_file(folder, [*parts, *named], model)
     if cache.exists():
         saved = json.loads(cache.read_text())
         result = MetaEvalResult.from_dict(saved["result"])
@@ -140,15 +148,40 @@ def _evaluate(
             result.features, result.feature_tasks = arrays["features"], arrays["feature_tasks"]
         return result
     path = folder / model if model is not None else None
-    protocol = run.meta_test_kwargs(path)
-    protocol["env_kwargs"] = {**protocol["env_kwargs"], **(env_kwargs or {})}
+    protocol_kwargs = run.meta_test_kwargs(path)
+    protocol_kwargs["env_kwargs"] = {**protocol_kwargs["env_kwargs"], **(env_kwargs or {})}
     loaded = run.load_model(path, device="cpu")
-    result = evaluate_meta(loaded, env_id, n_tasks=20, n_episodes=6, record_features=features, **protocol)
+    settings = META_TEST_PROTOCOLS[protocol].kwargs()
+    result = evaluate_meta(loaded, env_id, record_features=features, **settings, **protocol_kwargs)
     cache.parent.mkdir(exist_ok=True)
     if features and result.features is not None and result.feature_tasks is not None:
         np.savez(cache.with_suffix(".npz"), features=result.features, feature_tasks=result.feature_tasks)
     cache.write_text(json.dumps({"key": key, "result": result.to_dict()}))
     return result
+
+
+def is_metaworld(env_id: str) -> bool:
+    """Whether ``env_id`` is a MetaWorld meta-task (``TrMRL-ML1-*``, ``TrMRL-ML45-v0``)."""
+    return env_id.startswith("TrMRL-ML1-") or env_id == "TrMRL-ML45-v0"
+
+
+def _add_paper_metaworld_success(entry: dict[str, Any], folder: Path, env_id: str, model: Path | None = None) -> None:
+    """
+    On a MetaWorld env, add to a report row the success of the official code's MetaWorld meta-test
+    (``META_TEST_PROTOCOLS["paper_metaworld"]``: 10 held-out tasks, 10 exploration then 10 evaluation episodes,
+    sampled actions), the protocol under which the paper reports MetaWorld success: ``paper_metaworld_success``
+    (over the evaluation episodes) and ``paper_metaworld_success_per_episode`` (all 20 episode indices).
+
+    :param entry: the report row, added to in place
+    :param folder: the run folder
+    :param env_id: the env of the meta-test
+    :param model: as in :func:`_evaluate`
+    """
+    if not is_metaworld(env_id):
+        return
+    result = _evaluate(folder, env_id, None, features=False, model=model, protocol="paper_metaworld")
+    entry.setdefault("paper_metaworld_success", []).append(result.evaluation_success())
+    entry.setdefault("paper_metaworld_success_per_episode", []).append(result.success_per_episode)
 
 
 def _metaworld_name(env_id: str, run: Run) -> str | None:
@@ -414,6 +447,7 @@ def _add_validated_row(
     metaworld_result = _evaluate_metaworld(folder, env_id, model=BEST_MODEL)
     if metaworld_result is not None:
         row.setdefault("metaworld_evaluation", []).append(metaworld_result)
+    _add_paper_metaworld_success(row, folder, env_id, model=BEST_MODEL)
     row.setdefault("selected_steps", []).append(selection["steps"])
     row.setdefault("validation_score", []).append(selection["score"])
     row.setdefault("validation_curve", []).append(selection["curve"])
@@ -446,6 +480,8 @@ def summarize(methods: dict[str, Any]) -> dict[str, dict[str, float]]:
         if entry.get("meta_test_success"):
             summary[method]["episode_1_success_mean"] = float(np.mean([s[0] for s in entry["meta_test_success"]]))
             summary[method]["success_mean"] = float(np.mean(entry["meta_test_success"]))
+        if entry.get("paper_metaworld_success"):
+            summary[method]["paper_metaworld_success_mean"] = float(np.mean(entry["paper_metaworld_success"]))
     return summary
 
 
@@ -532,6 +568,7 @@ def main() -> None:
         metaworld_result = _evaluate_metaworld(folder, args.env_id)
         if metaworld_result is not None:
             entry.setdefault("metaworld_evaluation", []).append(metaworld_result)
+        _add_paper_metaworld_success(entry, folder, args.env_id)
         if ood is not None:
             entry["ood_returns"].append(_evaluate(folder, args.env_id, ood, features=False).returns_per_episode)
         by_method.setdefault(method, []).append(result.to_dict())
@@ -557,6 +594,11 @@ def main() -> None:
         **({"ood": ood} if ood is not None else {}),
         **({"params": params} if params else {}),
         "protocol": "20 held-out tasks x 6 sequential episodes, deterministic actions, frozen parameters, seed 0",
+        **(
+            {"paper_metaworld_protocol": META_TEST_PROTOCOLS["paper_metaworld"].description + ", seed 0"}
+            if is_metaworld(args.env_id)
+            else {}
+        ),
         "commands": "python "
         + " ".join(a for a in sys.argv if a != "--eval-only")
         + "  (all runs: benchmarks/run_learning.sh)",

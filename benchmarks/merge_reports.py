@@ -36,13 +36,15 @@ from sb3_trmrl.plots import plot_adaptation, plot_online_reward
 
 #: keys every piece must share (``env_kwargs`` absent = none; ``ood``, which older reports lack, is checked
 #: where both pieces record it)
-SHARED = ("env_id", "budget_steps", "env_kwargs", "protocol")
+SHARED = ("env_id", "budget_steps", "env_kwargs", "protocol", "paper_metaworld_protocol")
 #: the per-seed lists of a method entry, one item per seed where present
 PER_SEED = (
     "meta_test_returns",
     "meta_test_success",
     "ood_returns",
     "metaworld_evaluation",
+    "paper_metaworld_success",  # MetaWorld envs: the official code's MetaEvaluator protocol
+    "paper_metaworld_success_per_episode",
     "selected_steps",  # a "<method>_best" row (learning.py --validation-tasks): its pick, score and curve
     "validation_score",
     "validation_curve",
@@ -135,7 +137,7 @@ def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
                 merged[key] = [merged[key][index] for index in order]
     all_params = [merged["params"] for merged in methods.values()]
     return {
-        **{key: _shared(first, key) for key in SHARED},
+        **{key: _shared(first, key) for key in SHARED if _shared(first, key) is not None},
         **next(({"ood": report["ood"]} for _, report in pieces if "ood" in report), {}),
         **({"params": all_params[0]} if all_params[0] and all(p == all_params[0] for p in all_params) else {}),
         "commands": [report["commands"] for _, report in pieces if "commands" in report],

@@ -3,7 +3,7 @@
 import os
 
 from sb3_trmrl.envs import ENV_IDS, make_trial_env, register_envs
-from sb3_trmrl.evaluation import MetaEvalCallback, MetaEvalResult, evaluate_meta
+from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalCallback, MetaEvalResult, MetaTestProtocol, evaluate_meta
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout
 from sb3_trmrl.policies import PRESETS, TrMRLPolicy, register_policy_alias
 from sb3_trmrl.torch_layers import TrMRLExtractor
@@ -18,11 +18,13 @@ register_policy_alias()
 __all__ = [
     "ENV_IDS",
     "MASK_KEY",
+    "META_TEST_PROTOCOLS",
     "PRESETS",
     "TRANSITIONS_KEY",
     "CurrentTokenWrapper",
     "MetaEvalCallback",
     "MetaEvalResult",
+    "MetaTestProtocol",
     "TrMRLExtractor",
     "TrMRLPolicy",
     "TransitionLayout",

@@ -80,6 +80,7 @@ def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]
         "n_episodes": args.n_episodes,
         "split": args.split,
         "deterministic": not args.stochastic,
+        **({"n_exploration_episodes": args.n_exploration_episodes} if "n_exploration_episodes" in args else {}),
         "seed": args.seed,
         "env_kwargs": {**from_run["env_kwargs"], **key_values(args.env_kwargs)},
         "normalization": from_run["normalization"],
@@ -87,9 +88,21 @@ def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]
     }
 
 
+def _apply_protocol(args: argparse.Namespace) -> None:
+    """``evaluate --protocol``: the preset's values for the protocol flags the command line left out."""
+    from sb3_trmrl.evaluation import META_TEST_PROTOCOLS
+
+    protocol = META_TEST_PROTOCOLS[args.protocol]
+    for name in ("n_tasks", "n_episodes", "n_exploration_episodes"):
+        if getattr(args, name) is None:
+            setattr(args, name, getattr(protocol, name))
+    args.stochastic = args.stochastic or not protocol.deterministic
+
+
 def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
     from sb3_trmrl.evaluation import evaluate_meta
 
+    _apply_protocol(args)
     model_path = Path(args.model)
     model, protocol = _load_for_evaluation(args)
     start = time.perf_counter()
@@ -179,8 +192,10 @@ def _main_job(args: argparse.Namespace) -> None:
     eval_args = argparse.Namespace(
         model=str(folder / "model.zip"),
         env_id=args.env_id,
-        n_tasks=20,
-        n_episodes=6,
+        protocol="paper",
+        n_tasks=None,
+        n_episodes=None,
+        n_exploration_episodes=None,
         split="test",
         stochastic=False,
         seed=0,
@@ -194,11 +209,31 @@ def _main_job(args: argparse.Namespace) -> None:
     _plot(argparse.Namespace(run=str(folder)))
 
 
-def _add_meta_test_arguments(parser: argparse.ArgumentParser, n_episodes: int) -> None:
-    """The model, env and meta-test flags that :func:`_load_for_evaluation` reads (``evaluate`` and ``video``)."""
+def _add_meta_test_arguments(parser: argparse.ArgumentParser, n_episodes: int | None) -> None:
+    """
+    The model, env and meta-test flags that :func:`_load_for_evaluation` reads (``evaluate`` and ``video``);
+    ``n_episodes=None``: the flags default to a ``--protocol`` preset (``evaluate``).
+    """
+    from sb3_trmrl.evaluation import META_TEST_PROTOCOLS
+
     parser.add_argument("model", help="a model .zip (its run folder's settings and VecNormalize stats are used)")
     parser.add_argument("env_id")
-    parser.add_argument("--n-tasks", type=int, default=20, help="held-out tasks of the meta-test")
+    if n_episodes is None:
+        parser.add_argument(
+            "--protocol",
+            default="paper",
+            choices=sorted(META_TEST_PROTOCOLS),
+            help="the defaults of the flags below: "
+            + "; ".join(f"{name}: {protocol.description}" for name, protocol in sorted(META_TEST_PROTOCOLS.items())),
+        )
+        parser.add_argument(
+            "--n-exploration-episodes",
+            type=int,
+            default=None,
+            help="leading episodes per trial left out of the printed evaluation success (they still run)",
+        )
+    n_tasks = None if n_episodes is None else 20
+    parser.add_argument("--n-tasks", type=int, default=n_tasks, help="held-out tasks of the meta-test")
     parser.add_argument("--n-episodes", type=int, default=n_episodes)
     parser.add_argument("--split", default="test", choices=SPLITS)
     parser.add_argument("--seed", type=int, default=0)
@@ -239,7 +274,7 @@ def _parser() -> argparse.ArgumentParser:
     train.set_defaults(handler=_train)
 
     evaluate = commands.add_parser("evaluate", help="meta-test a model on held-out tasks (table + JSON)")
-    _add_meta_test_arguments(evaluate, n_episodes=6)
+    _add_meta_test_arguments(evaluate, n_episodes=None)  # --protocol's
     evaluate.add_argument("--output", default=None, help="JSON path (default: meta_test.json beside the model)")
     evaluate.add_argument("--features", action="store_true", help="also save the working-memory features (for the PCA plot)")
     evaluate.set_defaults(handler=_evaluate)

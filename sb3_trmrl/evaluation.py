@@ -21,8 +21,10 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize, 
 from sb3_trmrl.envs.tasks import SPLITS, check_choice, check_positive_int
 
 __all__ = [
+    "META_TEST_PROTOCOLS",
     "MetaEvalCallback",
     "MetaEvalResult",
+    "MetaTestProtocol",
     "check_env_id",
     "evaluate_meta",
     "make_eval_vec_env",
@@ -30,6 +32,71 @@ __all__ = [
     "spread_indices",
     "task_rollout",
 ]
+
+
+def _check_exploration(n_exploration_episodes: int, n_episodes: int) -> None:
+    if not isinstance(n_exploration_episodes, int) or not 0 <= n_exploration_episodes < n_episodes:
+        raise ValueError(
+            f"n_exploration_episodes must be an int in [0, n_episodes={n_episodes}), got {n_exploration_episodes!r}"
+        )
+
+
+@dataclass(frozen=True)
+class MetaTestProtocol:
+    """
+    A named meta-test protocol: how many held-out tasks, how many sequential episodes per trial, which
+    actions, and which of those episodes count for the success rate (the paper's two are
+    :data:`META_TEST_PROTOCOLS`).
+
+    :param n_tasks: held-out tasks, one trial each
+    :param n_episodes: sequential episodes per trial
+    :param deterministic: mean actions (``False``: sampled from the policy)
+    :param n_exploration_episodes: leading episodes of each trial left out of
+        :meth:`MetaEvalResult.evaluation_success` (they still run, and the policy still sees them)
+    :param description: where the protocol comes from, in words
+    """
+
+    n_tasks: int
+    n_episodes: int
+    deterministic: bool
+    n_exploration_episodes: int = 0
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        check_positive_int("n_tasks", self.n_tasks)
+        check_positive_int("n_episodes", self.n_episodes)
+        _check_exploration(self.n_exploration_episodes, self.n_episodes)
+
+    def kwargs(self) -> dict[str, Any]:
+        """The keyword arguments of :func:`evaluate_meta` that this protocol sets."""
+        return {
+            "n_tasks": self.n_tasks,
+            "n_episodes": self.n_episodes,
+            "deterministic": self.deterministic,
+            "n_exploration_episodes": self.n_exploration_episodes,
+        }
+
+
+#: The paper's meta-tests (reference §5). ``"paper"`` is its fast-adaptation test, :func:`evaluate_meta`'s
+#: default and this project's protocol everywhere; ``"paper_metaworld"`` is what the official code's MetaWorld
+#: ``MetaEvaluator`` runs (10 test tasks, 10 exploration then 10 evaluation episodes, sampled actions), under
+#: which the paper reports MetaWorld success.
+META_TEST_PROTOCOLS: dict[str, MetaTestProtocol] = {
+    "paper": MetaTestProtocol(
+        n_tasks=20,
+        n_episodes=6,
+        deterministic=True,
+        description="the paper's fast-adaptation test: 20 held-out tasks x 6 sequential episodes, mean actions",
+    ),
+    "paper_metaworld": MetaTestProtocol(
+        n_tasks=10,
+        n_episodes=20,
+        deterministic=False,
+        n_exploration_episodes=10,
+        description="the official code's MetaWorld MetaEvaluator: 10 held-out tasks, 10 exploration then 10 "
+        "evaluation episodes, sampled actions; success over the evaluation episodes",
+    ),
+}
 
 
 @dataclass
@@ -53,6 +120,7 @@ class MetaEvalResult:
     :param seed: the envs' seed (task k got ``seed + k``) and the action sampler's
     :param env_kwargs: the extra env kwargs evaluated on (e.g. the OOD ``velocity_range``), None for none; stored
         as JSON would hold them (tuples as lists, other non-JSON values as their ``repr``)
+    :param n_exploration_episodes: leading episodes of each trial that :meth:`evaluation_success` leaves out
     :param features: optional current-token transformer outputs, ``(n_records, d_model)`` (for the PCA plot)
     :param feature_tasks: the task index of each row of ``features``
     """
@@ -70,6 +138,7 @@ class MetaEvalResult:
     deterministic: bool | None = None
     seed: int | None = None
     env_kwargs: dict[str, Any] | None = None
+    n_exploration_episodes: int = 0
     features: np.ndarray | None = field(default=None, repr=False)
     feature_tasks: np.ndarray | None = field(default=None, repr=False)
 
@@ -92,6 +161,15 @@ class MetaEvalResult:
         data["reward_per_step"] = [np.nan if value is None else value for value in data["reward_per_step"]]
         return cls(**data)
 
+    def evaluation_success(self) -> float | None:
+        """
+        The success rate over the evaluation episodes: every task's episodes after its first
+        ``n_exploration_episodes`` (all of them when that is 0); None when the env reports no success.
+        """
+        if self.success_per_episode is None:
+            return None
+        return float(np.mean(self.success_per_episode[self.n_exploration_episodes :]))
+
     def table(self) -> str:
         """A per-episode-index table as text."""
         actions = {True: ", mean actions", False: ", sampled actions", None: ""}[self.deterministic]
@@ -103,6 +181,9 @@ class MetaEvalResult:
         for k, (mean, std) in enumerate(zip(self.returns_per_episode, self.returns_std_per_episode, strict=True)):
             success = "" if self.success_per_episode is None else f"{self.success_per_episode[k]:.2f}"
             lines.append(f"{k + 1:>7}  {mean:>10.2f} ± {std:<8.2f}  {success}")
+        if self.n_exploration_episodes and self.success_per_episode is not None:
+            first = self.n_exploration_episodes + 1
+            lines.append(f"success over evaluation episodes {first}-{self.n_episodes}: {self.evaluation_success():.3f}")
         return "\n".join(lines)
 
 
@@ -189,10 +270,12 @@ def evaluate_meta(
     normalization: VecNormalize | str | None = None,
     record_features: bool = False,
     wrapper_class: Callable[[gym.Env], gym.Env] | None = None,
+    n_exploration_episodes: int = 0,
 ) -> MetaEvalResult:
     """
     The paper's meta-test protocol: for each of ``n_tasks`` held-out tasks, one trial of ``n_episodes``
-    sequential episodes with frozen parameters (reference §5: 20 tasks × 6 episodes, deterministic).
+    sequential episodes with frozen parameters (reference §5: 20 tasks × 6 episodes, deterministic). The
+    official code's MetaWorld protocol is ``**META_TEST_PROTOCOLS["paper_metaworld"].kwargs()``.
 
     Tasks run side by side in one ``DummyVecEnv`` (see :func:`make_eval_vec_env` for which tasks), so the
     policy sees one batch per step. Same seed → same numbers, stochastic actions included (they are drawn
@@ -210,9 +293,12 @@ def evaluate_meta(
     :param record_features: also return the policy's features of each observation (TrMRL: the current token's
         transformer output, for the working-memory PCA; an MLP baseline's are its flattened input)
     :param wrapper_class: the observation wrapper the model was trained with (baselines), or None
+    :param n_exploration_episodes: leading episodes of each trial that the result's
+        :meth:`~MetaEvalResult.evaluation_success` leaves out (they run all the same)
     :return: the per-episode and per-step results
     """
-    tasks_env = make_eval_vec_env(env_id, n_tasks, n_episodes, split, env_kwargs, wrapper_class)
+    tasks_env = make_eval_vec_env(env_id, n_tasks, n_episodes, split, env_kwargs, wrapper_class)  # checks n_episodes
+    _check_exploration(n_exploration_episodes, n_episodes)
     vec_env: VecEnv = tasks_env
     if normalization is not None:
         vec_env = _frozen_normalization(normalization, vec_env)
@@ -225,7 +311,7 @@ def evaluate_meta(
     with th.random.fork_rng(devices=devices):
         th.manual_seed(seed)
         result = _run_trials(model, vec_env, tasks_env, env_id, split, n_episodes, deterministic, seed, record_features)
-    result.deterministic, result.seed = deterministic, seed
+    result.deterministic, result.seed, result.n_exploration_episodes = deterministic, seed, n_exploration_episodes
     # JSON-normal (tuples as lists, other non-JSON values as their repr), so that a saved result reloads as it was
     result.env_kwargs = json.loads(json.dumps(env_kwargs, default=repr)) if env_kwargs else None
     return result

@@ -186,6 +186,56 @@ def test_best_model_is_evaluated_with_its_own_stats(
     assert final_file != best_file and "best/best_model.zip" in best_key and "best_model" not in final_key
 
 
+def test_metaworld_rows_get_the_papers_metaworld_protocol(
+    learning: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """MetaWorld rows also get the official code's MetaEvaluator protocol (sampled actions), in its own cache entry."""
+    from sb3_trmrl.evaluation import MetaEvalResult
+
+    folder = _config(tmp_path / "run", {})
+    _model_zip(folder / "model.zip", 2000)
+    seen: list[dict[str, object]] = []
+
+    def evaluate_meta(model: str, env_id: str, **kwargs: object) -> MetaEvalResult:
+        seen.append(kwargs)
+        n_episodes = int(kwargs["n_episodes"])  # type: ignore[call-overload]
+        success = [0.0] * 10 + [1.0] * (n_episodes - 10) if n_episodes > 10 else [0.5] * n_episodes
+        return MetaEvalResult(
+            env_id,
+            "test",
+            1,
+            n_episodes,
+            [0.0] * n_episodes,
+            [0.0] * n_episodes,
+            success,
+            [0.0] * n_episodes,
+            [],
+            [],
+            n_exploration_episodes=int(kwargs["n_exploration_episodes"]),  # type: ignore[call-overload]
+        )
+
+    monkeypatch.setattr(learning, "evaluate_meta", evaluate_meta)
+    monkeypatch.setattr(learning.Run, "load_model", lambda self, path=None, device="auto": "model")
+    entry: dict[str, object] = {}
+    learning._add_paper_metaworld_success(entry, folder, "TrMRL-PointGoal-v0")
+    assert entry == {} and seen == []  # not MetaWorld: nothing
+    learning._add_paper_metaworld_success(entry, folder, "TrMRL-ML1-Reach-Fresh-v0")
+    assert {k: seen[0][k] for k in ("n_tasks", "n_episodes", "deterministic", "n_exploration_episodes")} == {
+        "n_tasks": 10,
+        "n_episodes": 20,
+        "deterministic": False,
+        "n_exploration_episodes": 10,
+    }
+    assert entry["paper_metaworld_success"] == [1.0]  # the evaluation episodes only
+    assert entry["paper_metaworld_success_per_episode"] == [[0.0] * 10 + [1.0] * 10]
+    paper = learning._evaluate(folder, "TrMRL-ML1-Reach-Fresh-v0", None, features=False)
+    assert seen[1]["n_episodes"] == 6 and seen[1]["deterministic"] is True and paper.success_per_episode == [0.5] * 6
+    learning._add_paper_metaworld_success(entry, folder, "TrMRL-ML1-Reach-Fresh-v0")
+    assert len(seen) == 2 and entry["paper_metaworld_success"] == [1.0, 1.0]  # cached apart from the paper test
+    summary = learning.summarize({"trmrl": {"meta_test_returns": [[0.0]], **entry}})
+    assert summary["trmrl"]["paper_metaworld_success_mean"] == 1.0
+
+
 def test_overrides_merge_params_and_env_kwargs(learning: ModuleType) -> None:
     assert learning._overrides("trmrl", "TrMRL-PointGoal-v0", {}, {}) is None
     assert learning._overrides("trmrl", "TrMRL-PointGoal-v0", {}, {"gamma": 0.9}) == {"gamma": 0.9}

@@ -13,7 +13,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_trmrl import CurrentTokenWrapper
-from sb3_trmrl.evaluation import MetaEvalCallback, MetaEvalResult, evaluate_meta
+from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalCallback, MetaEvalResult, MetaTestProtocol, evaluate_meta
 
 ENV_ID = "TrMRL-PointGoal-v0"
 SMALL = {"preset": "cpu", "d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32}
@@ -106,6 +106,41 @@ def test_ood_kwargs_and_wrapper():
     assert ood.env_kwargs == {"velocity_range": [3, 4]} and "env_kwargs={'velocity_range': [3, 4]}" in ood.table()
     loaded = MetaEvalResult.from_dict(json.loads(json.dumps(ood.to_dict())))
     assert loaded.to_dict() == ood.to_dict() and loaded.table() == ood.table()
+
+
+def test_protocol_presets_are_the_papers():
+    assert META_TEST_PROTOCOLS["paper"].kwargs() == {
+        "n_tasks": 20,
+        "n_episodes": 6,
+        "deterministic": True,
+        "n_exploration_episodes": 0,
+    }  # reference §5, evaluate_meta's defaults
+    assert META_TEST_PROTOCOLS["paper_metaworld"].kwargs() == {
+        "n_tasks": 10,
+        "n_episodes": 20,
+        "deterministic": False,
+        "n_exploration_episodes": 10,
+    }  # the official code's MetaEvaluator
+    with pytest.raises(ValueError, match=r"n_exploration_episodes must be an int in \[0, n_episodes=3\), got 3"):
+        MetaTestProtocol(n_tasks=1, n_episodes=3, deterministic=True, n_exploration_episodes=3)
+    with pytest.raises(ValueError, match="n_tasks must be an int >= 1, got 0"):
+        MetaTestProtocol(n_tasks=0, n_episodes=3, deterministic=True)
+
+
+def test_evaluation_success_leaves_out_the_exploration_episodes(model):
+    protocol = MetaTestProtocol(n_tasks=2, n_episodes=3, deterministic=False, n_exploration_episodes=1)
+    result = evaluate_meta(model, ENV_ID, **protocol.kwargs())
+    assert result.n_exploration_episodes == 1 and result.deterministic is False and result.n_episodes == 3
+    assert result.evaluation_success() is None  # PointGoal reports no success
+    assert MetaEvalResult.from_dict(json.loads(json.dumps(result.to_dict()))).n_exploration_episodes == 1
+    # Success per episode index 0, 0.5, 1 (two tasks): the evaluation episodes are the last two.
+    data = {**result.to_dict(), "success_per_episode": [0.0, 0.5, 1.0], "success_std_per_episode": [0.0, 0.5, 0.0]}
+    scored = MetaEvalResult.from_dict(data)
+    assert scored.evaluation_success() == pytest.approx(0.75)
+    assert "success over evaluation episodes 2-3: 0.750" in scored.table()
+    assert MetaEvalResult.from_dict({**data, "n_exploration_episodes": 0}).evaluation_success() == pytest.approx(0.5)
+    with pytest.raises(ValueError, match=r"n_exploration_episodes must be an int in \[0, n_episodes=3\), got -1"):
+        evaluate_meta(model, ENV_ID, n_tasks=1, n_episodes=3, n_exploration_episodes=-1)
 
 
 def test_bad_input(model):

@@ -274,7 +274,15 @@ def test_cli_train_evaluate_plot(tmp_path, capsys):
     main(["evaluate", str(folder / "model.zip"), ENV_ID, "--n-tasks", "3", "--n-episodes", "2", "--features"])
     result = json.load(open(folder / "meta_test.json"))
     assert result["n_tasks"] == 3 and len(result["returns_per_episode"]) == 2
+    assert result["deterministic"] is True and result["n_exploration_episodes"] == 0
     assert "episode" in capsys.readouterr().out
+    # The paper's MetaWorld protocol as a preset; a flag given beside it wins.
+    paper = tmp_path / "paper_metaworld.json"
+    model = str(folder / "model.zip")
+    main(["evaluate", model, ENV_ID, "--protocol", "paper_metaworld", "--n-tasks", "2", "--output", str(paper)])
+    result = json.load(open(paper))
+    assert (result["n_tasks"], result["n_episodes"], result["n_exploration_episodes"]) == (2, 20, 10)
+    assert result["deterministic"] is False
     main(["plot", str(folder)])
     for name in ("learning_curve", "adaptation", "online_reward", "working_memory_pca"):
         assert (folder / "plots" / f"{name}.png").stat().st_size > 1000
