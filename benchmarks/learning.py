@@ -49,7 +49,7 @@ import yaml
 
 import sb3_trmrl
 from sb3_trmrl.cli import key_values
-from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalResult, evaluate_meta, read_meta_eval_log
+from sb3_trmrl.evaluation import META_EVAL_LOG, META_TEST_PROTOCOLS, MetaEvalResult, evaluate_meta, read_meta_eval_log
 from sb3_trmrl.metaworld_evaluation import evaluate_metaworld
 from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
 from sb3_trmrl.training import CONFIG_DIR, METHODS, Run, load_hyperparams, train
@@ -321,7 +321,7 @@ def _selection(folder: Path) -> dict[str, Any] | None:
         another step (a run killed between logging an evaluation and saving its model), or the evaluations do
         not all share one rule (tasks, episodes, seed: a run resumed with other settings)
     """
-    log = folder / "meta_eval.jsonl"
+    log = folder / META_EVAL_LOG
     records = read_meta_eval_log(log)
     if not records or any(record["split"] != "train" for record in records):
         return None
@@ -360,7 +360,7 @@ def _check_validation(folder: Path, n_tasks: int, n_episodes: int) -> dict[str, 
     :return: the run's :func:`_selection` (``None``: not validated on the train split, or not evaluated yet)
     :raises SystemExit: naming the folder, what its meta-evaluations were and the options that would match
     """
-    records = read_meta_eval_log(folder / "meta_eval.jsonl")
+    records = read_meta_eval_log(folder / META_EVAL_LOG)
     if not records:
         return None
     selection = _selection(folder)

@@ -21,6 +21,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize, 
 from sb3_trmrl.envs.tasks import SPLITS, check_choice, check_positive_int
 
 __all__ = [
+    "META_EVAL_LOG",
     "META_TEST_PROTOCOLS",
     "MetaEvalCallback",
     "MetaEvalResult",
@@ -432,6 +433,10 @@ def _summarise(
         features=np.concatenate(features) if features else None,
         feature_tasks=np.concatenate(feature_tasks) if feature_tasks else None,
     )
+
+
+#: the file name of a run folder's :class:`MetaEvalCallback` log (``train`` writes it beside ``model.zip``)
+META_EVAL_LOG = "meta_eval.jsonl"
 
 
 def read_meta_eval_log(path: str | os.PathLike) -> list[dict[str, Any]]:

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_trmrl.evaluation import read_meta_eval_log
+from sb3_trmrl.evaluation import META_EVAL_LOG, read_meta_eval_log
 
 __all__ = [
     "plot_adaptation",
@@ -84,7 +84,7 @@ def meta_eval_title(runs: Sequence[str | os.PathLike]) -> str:
     :param runs: run folders
     :return: the title
     """
-    splits = {record["split"] for run in runs for record in read_meta_eval_log(Path(run) / "meta_eval.jsonl")}
+    splits = {record["split"] for run in runs for record in read_meta_eval_log(Path(run) / META_EVAL_LOG)}
     if splits == {"train"}:
         return "Validation (training-distribution tasks)"
     if splits == {"train", "test"}:
@@ -133,7 +133,7 @@ def plot_learning_curve(
 
 
 def _meta_curve(folder: Path) -> tuple[np.ndarray, np.ndarray]:
-    records = read_meta_eval_log(folder / "meta_eval.jsonl")
+    records = read_meta_eval_log(folder / META_EVAL_LOG)
     return np.array([r["timesteps"] for r in records]), np.array([np.mean(r["returns_per_episode"]) for r in records])
 
 
@@ -235,7 +235,7 @@ def plot_run(folder: str | os.PathLike) -> list[Path]:
     out = folder / "plots"
     out.mkdir(exist_ok=True)
     written = []
-    if _read_progress(folder)[0].size or read_meta_eval_log(folder / "meta_eval.jsonl"):
+    if _read_progress(folder)[0].size or read_meta_eval_log(folder / META_EVAL_LOG):
         plot_learning_curve([folder], out / "learning_curve.png", labels=[folder.parent.name])
         written.append(out / "learning_curve.png")
     evaluation = folder / "meta_test.json"

@@ -33,7 +33,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from torch import nn
 
 from sb3_trmrl.envs.tasks import check_choice
-from sb3_trmrl.evaluation import MetaEvalCallback, check_env_id
+from sb3_trmrl.evaluation import META_EVAL_LOG, MetaEvalCallback, check_env_id
 
 __all__ = ["ALGOS", "CONFIG_DIR", "METHODS", "Run", "load_hyperparams", "train"]
 
@@ -361,7 +361,7 @@ def train(
     run = Run(env_id, method, algo, hyperparams, seed, folder)
     run.folder.mkdir(parents=True, exist_ok=True)
     if checkpoint is None:  # a fresh run: logs (and a best/ model) of an earlier attempt that saved no model are stale
-        for stale in [run.folder / "meta_eval.jsonl", *run.folder.glob("progress*.csv")]:
+        for stale in [run.folder / META_EVAL_LOG, *run.folder.glob("progress*.csv")]:
             stale.unlink(missing_ok=True)
         shutil.rmtree(run.folder / "best", ignore_errors=True)
     if checkpoint is not None and checkpoint[1] is not None and not hyperparams.get("normalize"):
@@ -406,7 +406,7 @@ def train(
                 env_kwargs=hyperparams.get("env_kwargs"),
                 wrapper_class=run.wrapper_class(),
                 best_model_save_path=str(run.folder / "best"),
-                log_path=str(run.folder / "meta_eval.jsonl"),
+                log_path=str(run.folder / META_EVAL_LOG),
                 verbose=verbose,
             )
         )
