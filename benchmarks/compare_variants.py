@@ -56,10 +56,13 @@ def variant_rows(reports: list[tuple[str, dict[str, Any]]], method: str) -> list
 
 
 def references(report: dict[str, Any], method: str) -> dict[str, dict[str, float | None]]:
-    """The other methods' seed means (episode 1, and OOD episode 1 when present) of ``report``."""
+    """
+    The other methods' seed means (episode 1, and OOD episode 1 when present) of ``report``; the compared method's
+    own ``<method>_best`` row (``learning.py --validation-tasks``: another model of the same runs) is not one.
+    """
     means: dict[str, dict[str, float | None]] = {}
     for name, entry in report["methods"].items():
-        if name == method:
+        if name in (method, f"{method}_best"):
             continue
         ood = entry.get("ood_returns") or []
         means[name] = {

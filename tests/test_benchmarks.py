@@ -298,6 +298,10 @@ def test_compare_variants_reads_episode_1_per_seed(compare: ModuleType, tmp_path
     assert rows[0]["ood_episode_1"] == [] and rows[0]["ood_episode_1_mean"] is None
     reference = compare.references(base, "trmrl")
     assert reference == {"mlp": {"episode_1_mean": -200.0, "ood_episode_1_mean": -500.0}}
+    # trmrl's validated pick is another model of the compared runs, not a baseline; another method is one
+    validated = {"seeds": [0], "meta_test_returns": [[-90.0]]}
+    extra = {**base, "methods": {**base["methods"], "trmrl_best": validated, "trmrl_paper": validated}}
+    assert sorted(compare.references(extra, "trmrl")) == ["mlp", "trmrl_paper"]
     text = compare.table(rows, reference)
     assert "| n_envs 20 | [0] | -120.0 | -120.0 | - | - |" in text and "| mlp (reference) |" in text
     compare.plot(rows, reference, tmp_path / "v.png", "test")
