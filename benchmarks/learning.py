@@ -49,7 +49,14 @@ import yaml
 
 import sb3_trmrl
 from sb3_trmrl.cli import key_values
-from sb3_trmrl.evaluation import META_EVAL_LOG, META_TEST_PROTOCOLS, MetaEvalResult, evaluate_meta, read_meta_eval_log
+from sb3_trmrl.evaluation import (
+    META_EVAL_LOG,
+    META_TEST_PROTOCOLS,
+    MetaEvalResult,
+    evaluate_meta,
+    meta_eval_rank,
+    read_meta_eval_log,
+)
 from sb3_trmrl.metaworld_evaluation import evaluate_metaworld
 from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
 from sb3_trmrl.training import CONFIG_DIR, METHODS, Run, load_hyperparams, train
@@ -310,7 +317,8 @@ def _selection(folder: Path) -> dict[str, Any] | None:
     """
     How the run's ``best/`` model was picked, if it was picked without the held-out tasks: every meta-evaluation
     in ``meta_eval.jsonl`` ran on the train split (``--validation-tasks``). ``MetaEvalCallback`` keeps the first
-    model to reach the highest score, so that is the evaluation named here, and ``best/`` must be its model.
+    model with the highest :func:`~sb3_trmrl.evaluation.meta_eval_rank` (score, then mean return), so that is
+    the evaluation named here, and ``best/`` must be its model.
 
     :param folder: a run's folder
     :return: ``None`` if the run has no meta-evaluations or any of them ran on the held-out tasks (its ``best/``
@@ -330,7 +338,7 @@ def _selection(folder: Path) -> dict[str, Any] | None:
         raise SystemExit(f"{log} mixes validation rules (n_tasks, n_episodes, seed) {sorted(rules, key=str)}: one per run")
     if not (folder / BEST_MODEL).exists():
         raise SystemExit(f"{folder} was validated on the train split but has no {BEST_MODEL}")
-    best = max(records, key=lambda record: record["score"])  # max keeps the first of equal scores, as the callback
+    best = max(records, key=meta_eval_rank)  # max keeps the first of equal ranks, as the callback
     saved = _model_steps(folder / BEST_MODEL)
     if saved != best["timesteps"]:
         raise SystemExit(
@@ -434,7 +442,8 @@ def _add_validated_row(
     row["selection"] = (
         f"best/ (MetaEvalCallback): the first of the highest-scoring models of meta-evaluations every "
         f"{selection['every']} steps on {selection['n_tasks']} training-distribution tasks x "
-        f"{selection['n_episodes']} episodes, seed {selection['seed']} (score: mean success, else mean return)"
+        f"{selection['n_episodes']} episodes, seed {selection['seed']} (score: mean success, else mean return; "
+        "equal scores: the higher mean return)"
     )
     row["seeds"].append(seed)
     row["meta_test_returns"].append(best.returns_per_episode)

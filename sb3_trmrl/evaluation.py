@@ -29,6 +29,7 @@ __all__ = [
     "check_env_id",
     "evaluate_meta",
     "make_eval_vec_env",
+    "meta_eval_rank",
     "read_meta_eval_log",
     "spread_indices",
     "task_rollout",
@@ -454,12 +455,25 @@ def read_meta_eval_log(path: str | os.PathLike) -> list[dict[str, Any]]:
         return [json.loads(line) for line in file if line.strip()]
 
 
+def meta_eval_rank(record: dict[str, Any]) -> tuple[float, float]:
+    """
+    How :class:`MetaEvalCallback` ranks its evaluations, highest best: the ``score`` (mean success, else mean
+    return over the trial's episodes), then the mean return, so that of two models with the same success rate
+    (frequent on MetaWorld, whose success saturates) the one with the higher return is kept.
+
+    :param record: a record of its log (:func:`read_meta_eval_log`): ``score`` and ``returns_per_episode``
+    :return: the sort key
+    """
+    return float(record["score"]), float(np.mean(record["returns_per_episode"]))
+
+
 class MetaEvalCallback(BaseCallback):
     """
     Run :func:`evaluate_meta` every ``eval_freq`` calls during ``learn`` and log ``meta_test/return_ep{k}``
     (and ``meta_test/success_ep{k}``; ``meta_train/...`` with ``split="train"``, so that a validation curve is
-    never read as a held-out one) to SB3's logger; keep the best model (highest mean success, else mean
-    return over the trial's episodes) and append every result to ``log_path`` (JSON lines).
+    never read as a held-out one) to SB3's logger; keep the best model (the first with the highest
+    :func:`meta_eval_rank`: mean success, else mean return, over the trial's episodes, ties broken by the mean
+    return) and append every result to ``log_path`` (JSON lines).
 
     :param env_id: the ``TrMRL-*`` id to evaluate on
     :param eval_freq: evaluate every ``eval_freq`` calls (each call is one step of every training env, as in
@@ -501,10 +515,15 @@ class MetaEvalCallback(BaseCallback):
         self.env_kwargs = {key: value for key, value in (env_kwargs or {}).items() if key not in owned}
         self.split, self.wrapper_class, self.deterministic, self.seed = split, wrapper_class, deterministic, seed
         self.best_model_save_path, self.log_path = best_model_save_path, log_path
-        self.best_score = -np.inf
+        self.best_rank = (-np.inf, -np.inf)
         self.last_result: MetaEvalResult | None = None
-        if log_path is not None:  # resuming: keep the best score seen so far
-            self.best_score = max((record["score"] for record in read_meta_eval_log(log_path)), default=-np.inf)
+        if log_path is not None:  # resuming: keep the best rank seen so far
+            self.best_rank = max(map(meta_eval_rank, read_meta_eval_log(log_path)), default=self.best_rank)
+
+    @property
+    def best_score(self) -> float:
+        """The best model's score so far (mean success, else mean return; ``-inf`` before any evaluation)."""
+        return self.best_rank[0]
 
     def _on_step(self) -> bool:
         if self.n_calls % self.eval_freq == 0:
@@ -538,12 +557,13 @@ class MetaEvalCallback(BaseCallback):
         if self.verbose:
             returns = np.round(result.returns_per_episode, 2).tolist()
             print(f"Meta-eval at {self.num_timesteps} steps: returns per episode {returns}")
+        record = {"timesteps": self.num_timesteps, "score": score, **result.to_dict()}
         if self.log_path is not None:
             os.makedirs(os.path.dirname(self.log_path) or ".", exist_ok=True)
             with open(self.log_path, "a") as file:
-                file.write(json.dumps({"timesteps": self.num_timesteps, "score": score, **result.to_dict()}) + "\n")
-        if score > self.best_score:
-            self.best_score = score
+                file.write(json.dumps(record) + "\n")
+        if meta_eval_rank(record) > self.best_rank:
+            self.best_rank = meta_eval_rank(record)
             if self.best_model_save_path is not None:
                 os.makedirs(self.best_model_save_path, exist_ok=True)
                 self.model.save(os.path.join(self.best_model_save_path, "best_model"))

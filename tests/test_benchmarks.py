@@ -91,20 +91,28 @@ def _model_zip(path: Path, steps: int) -> Path:
 
 
 def _meta_eval_log(
-    folder: Path, records: list[tuple[int, float, str]], best_steps: int | None = None, n_tasks: tuple[int, ...] = ()
+    folder: Path,
+    records: list[tuple[int, float, str]] | list[tuple[int, float, str, float]],
+    best_steps: int | None = None,
+    n_tasks: tuple[int, ...] = (),
 ) -> Path:
     """
-    A run's ``meta_eval.jsonl`` as ``MetaEvalCallback`` writes it (steps, score, split; 50 tasks x 1 episode unless
-    ``n_tasks`` gives each record's), and its ``best/`` model at ``best_steps`` (default: the first best score's).
+    A run's ``meta_eval.jsonl`` as ``MetaEvalCallback`` writes it (steps, score, split and optionally the mean return,
+    else 0; 50 tasks x 1 episode unless ``n_tasks`` gives each record's), and its ``best/`` model at ``best_steps``
+    (default: the callback's pick, the first of the highest score, then return).
     """
     folder.mkdir(parents=True, exist_ok=True)
     tasks = n_tasks or (50,) * len(records)
+    full = [(*record, 0.0)[:4] for record in records]
     lines = [
-        json.dumps({"timesteps": steps, "score": score, "split": split, "n_tasks": n, "n_episodes": 1, "seed": 0})
-        for (steps, score, split), n in zip(records, tasks, strict=True)
+        json.dumps(
+            {"timesteps": steps, "score": score, "split": split, "n_tasks": n, "n_episodes": 1, "seed": 0}
+            | {"returns_per_episode": [mean_return]}
+        )
+        for (steps, score, split, mean_return), n in zip(full, tasks, strict=True)
     ]
     (folder / "meta_eval.jsonl").write_text("\n".join(lines) + "\n")
-    first_best = max(records, key=lambda record: record[1])[0]
+    first_best = max(full, key=lambda record: (record[1], record[3]))[0]
     _model_zip(folder / "best" / "best_model.zip", first_best if best_steps is None else best_steps)
     return folder
 
@@ -116,6 +124,10 @@ def test_selection_reads_the_first_best_validation(learning: ModuleType, tmp_pat
     assert (selection["steps"], selection["score"]) == (200, 0.96)  # the callback keeps the first of a tie
     assert (selection["n_tasks"], selection["n_episodes"], selection["seed"], selection["every"]) == (50, 1, 0, 100)
     assert selection["curve"] == [[100, 0.5], [200, 0.96], [300, 0.96], [400, 0.9]]
+    # equal success: the callback keeps the higher mean return (MetaEvalCallback's meta_eval_rank)
+    returns = [(100, 0.5, "train", 4000.0), (200, 0.96, "train", 4635.0), (300, 0.96, "train", 4688.0)]
+    tied = learning._selection(_meta_eval_log(tmp_path / "tied", returns))
+    assert tied is not None and (tied["steps"], tied["score"]) == (300, 0.96)
     # one evaluation on the held-out tasks makes best/ a pick on the meta-test tasks: no validated row
     assert learning._selection(_meta_eval_log(tmp_path / "mixed", [(100, 0.5, "train"), (200, 0.9, "test")])) is None
     assert learning._selection(tmp_path / "none") is None

@@ -13,7 +13,14 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_trmrl import CurrentTokenWrapper
-from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalCallback, MetaEvalResult, MetaTestProtocol, evaluate_meta
+from sb3_trmrl.evaluation import (
+    META_TEST_PROTOCOLS,
+    MetaEvalCallback,
+    MetaEvalResult,
+    MetaTestProtocol,
+    evaluate_meta,
+    meta_eval_rank,
+)
 
 ENV_ID = "TrMRL-PointGoal-v0"
 SMALL = {"preset": "cpu", "d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32}
@@ -169,3 +176,28 @@ def test_callback_logs_and_keeps_best(tmp_path):
     assert {"meta_test/return_ep1", "meta_test/return_ep2"} <= set(header)
     resumed = MetaEvalCallback(ENV_ID, log_path=str(tmp_path / "log.jsonl"))
     assert resumed.best_score == max(r["score"] for r in records)
+    assert resumed.best_rank == max(meta_eval_rank(r) for r in records)
+
+
+def test_callback_breaks_success_ties_by_return(model, tmp_path, monkeypatch):
+    """Equal success (MetaWorld saturates): the higher mean return is kept; an equal rank keeps the first."""
+    import sb3_trmrl.evaluation as evaluation
+
+    outcomes = iter([(0.5, 10.0), (0.5, 20.0), (0.5, 15.0), (0.5, 20.0), (0.25, 99.0)])  # (success, return)
+
+    def evaluate_meta(*args, **kwargs):
+        success, value = next(outcomes)
+        return MetaEvalResult(ENV_ID, "train", 1, 2, [value] * 2, [0.0] * 2, [success] * 2, [0.0] * 2, [], [])
+
+    saved: list[int] = []
+    monkeypatch.setattr(evaluation, "evaluate_meta", evaluate_meta)
+    monkeypatch.setattr(model, "save", lambda path: saved.append(model.num_timesteps))
+    monkeypatch.setattr(model, "num_timesteps", 0)  # restored after the test (the model is shared)
+    monkeypatch.setattr(model, "_logger", configure(str(tmp_path / "logs"), ["csv"]), raising=False)
+    callback = MetaEvalCallback(ENV_ID, best_model_save_path=str(tmp_path), log_path=str(tmp_path / "log.jsonl"))
+    callback.init_callback(model)
+    for step in range(5):
+        model.num_timesteps = step
+        callback.evaluate()
+    assert saved == [0, 1] and callback.best_rank == (0.5, 20.0) and callback.best_score == 0.5
+    assert MetaEvalCallback(ENV_ID, log_path=str(tmp_path / "log.jsonl")).best_rank == (0.5, 20.0)
