@@ -145,7 +145,8 @@ def _evaluate(
     """
     run = Run.from_folder(folder)
     parts = [env_id, repr(sorted((env_kwargs or {}).items())), features]
-    named = [] if protocol == "paper" else [protocol]  # the paper test's keys predate the option: unchanged
+    # the paper test's keys predate the option: unchanged; another protocol's name its settings too
+    named = [] if protocol == "paper" else [protocol, META_TEST_PROTOCOLS[protocol].kwargs()]
     key, cache = _cache_file(folder, [*parts, *named], model)
     if cache.exists():
         saved = json.loads(cache.read_text())
@@ -313,6 +314,11 @@ def _model_steps(path: Path) -> int:
         return int(json.loads(archive.read("data"))["num_timesteps"])
 
 
+#: how ``MetaEvalCallback`` keeps ``best/`` (:func:`~sb3_trmrl.evaluation.meta_eval_rank`), and how it did before
+RANK_RULE = "the first of the models with the highest score, then mean return"
+FORMER_RANK_RULE = "the first of the models with the highest score (MetaEvalCallback before ties went by the return)"
+
+
 def _selection(folder: Path) -> dict[str, Any] | None:
     """
     How the run's ``best/`` model was picked, if it was picked without the held-out tasks: every meta-evaluation
@@ -322,7 +328,8 @@ def _selection(folder: Path) -> dict[str, Any] | None:
 
     :param folder: a run's folder
     :return: ``None`` if the run has no meta-evaluations or any of them ran on the held-out tasks (its ``best/``
-        would be picked on the meta-test tasks themselves), else ``steps`` and ``score`` of the pick, the
+        would be picked on the meta-test tasks themselves), else ``steps`` and ``score`` of the pick, the ``rule``
+        it was kept by (:data:`RANK_RULE`, or :data:`FORMER_RANK_RULE` for a run trained before it), the
         validation's ``n_tasks``, ``n_episodes`` and ``seed``, its frequency ``every`` (steps between the first
         two evaluations) and the whole validation curve (``curve``: step, score pairs in the order evaluated)
     :raises SystemExit: if the evaluations are on the train split but ``best/`` is missing or holds the model of
@@ -338,8 +345,11 @@ def _selection(folder: Path) -> dict[str, Any] | None:
         raise SystemExit(f"{log} mixes validation rules (n_tasks, n_episodes, seed) {sorted(rules, key=str)}: one per run")
     if not (folder / BEST_MODEL).exists():
         raise SystemExit(f"{folder} was validated on the train split but has no {BEST_MODEL}")
-    best = max(records, key=meta_eval_rank)  # max keeps the first of equal ranks, as the callback
+    best, rule = max(records, key=meta_eval_rank), RANK_RULE  # max keeps the first of equal ranks, as the callback
     saved = _model_steps(folder / BEST_MODEL)
+    former = max(records, key=lambda record: record["score"])
+    if saved != best["timesteps"] and saved == former["timesteps"]:  # kept before ties went by the return
+        best, rule = former, FORMER_RANK_RULE
     if saved != best["timesteps"]:
         raise SystemExit(
             f"{folder / BEST_MODEL} is the model of {saved} steps, but the best validation in {log} is at "
@@ -349,6 +359,7 @@ def _selection(folder: Path) -> dict[str, Any] | None:
     return {
         "steps": int(best["timesteps"]),
         "score": float(best["score"]),
+        "rule": rule,
         "n_tasks": int(best["n_tasks"]),
         "n_episodes": int(best["n_episodes"]),
         "seed": best.get("seed"),
@@ -440,10 +451,9 @@ def _add_validated_row(
     best = _evaluate(folder, env_id, None, features=False, model=BEST_MODEL)
     row = methods.setdefault(f"{method}_best", {"seeds": [], "meta_test_returns": [], "meta_test_success": []})
     row["selection"] = (
-        f"best/ (MetaEvalCallback): the first of the highest-scoring models of meta-evaluations every "
+        f"best/ (MetaEvalCallback): {selection['rule']}, of meta-evaluations every "
         f"{selection['every']} steps on {selection['n_tasks']} training-distribution tasks x "
-        f"{selection['n_episodes']} episodes, seed {selection['seed']} (score: mean success, else mean return; "
-        "equal scores: the higher mean return)"
+        f"{selection['n_episodes']} episodes, seed {selection['seed']} (score: mean success, else mean return)"
     )
     row["seeds"].append(seed)
     row["meta_test_returns"].append(best.returns_per_episode)

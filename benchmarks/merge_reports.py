@@ -34,9 +34,11 @@ from learning import _mean_online_curves, summarize
 
 from sb3_trmrl.plots import plot_adaptation, plot_online_reward
 
-#: keys every piece must share (``env_kwargs`` absent = none; ``ood``, which older reports lack, is checked
-#: where both pieces record it)
-SHARED = ("env_id", "budget_steps", "env_kwargs", "protocol", "paper_metaworld_protocol")
+#: keys every piece must share (``env_kwargs`` absent = none)
+SHARED = ("env_id", "budget_steps", "env_kwargs", "protocol")
+#: keys that older reports lack, checked where two pieces record them (a row that then lacks the per-seed lists
+#: they come with is refused by :func:`_check_rows`)
+OPTIONAL = ("ood", "paper_metaworld_protocol")
 #: the per-seed lists of a method entry, one item per seed where present
 PER_SEED = (
     "meta_test_returns",
@@ -61,19 +63,19 @@ def _machines(report: dict[str, Any]) -> list[str]:
 
 
 def _check_same_table(pieces: list[tuple[str, dict[str, Any]]]) -> None:
-    """:raises SystemExit: if two pieces differ in a :data:`SHARED` key, or two that record ``ood`` in it"""
+    """:raises SystemExit: if two pieces differ in a :data:`SHARED` key, or two that record an :data:`OPTIONAL` one"""
     first_path, first = pieces[0]
-    with_ood = [(path, report) for path, report in pieces if "ood" in report]
     for path, report in pieces:
         for key in SHARED:
             if _shared(report, key) != _shared(first, key):
                 raise SystemExit(
                     f"{path} has {key} {_shared(report, key)!r}, {first_path} has {_shared(first, key)!r}: not one table"
                 )
-        if "ood" in report and report["ood"] != with_ood[0][1]["ood"]:
-            raise SystemExit(
-                f"{path} has ood {report['ood']!r}, {with_ood[0][0]} has {with_ood[0][1]['ood']!r}: not one table"
-            )
+    for key in OPTIONAL:
+        recorded = [(path, report[key]) for path, report in pieces if key in report]
+        for path, value in recorded:
+            if value != recorded[0][1]:
+                raise SystemExit(f"{path} has {key} {value!r}, {recorded[0][0]} has {recorded[0][1]!r}: not one table")
 
 
 def _check_rows(methods: dict[str, dict[str, Any]]) -> None:
@@ -137,8 +139,13 @@ def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
                 merged[key] = [merged[key][index] for index in order]
     all_params = [merged["params"] for merged in methods.values()]
     return {
-        **{key: _shared(first, key) for key in SHARED if _shared(first, key) is not None},
-        **next(({"ood": report["ood"]} for _, report in pieces if "ood" in report), {}),
+        **{key: _shared(first, key) for key in SHARED},
+        **{
+            key: value
+            for key in OPTIONAL
+            for value in [next((r[key] for _, r in pieces if key in r), None)]
+            if value is not None
+        },
         **({"params": all_params[0]} if all_params[0] and all(p == all_params[0] for p in all_params) else {}),
         "commands": [report["commands"] for _, report in pieces if "commands" in report],
         "merged_from": [path for path, _ in pieces],

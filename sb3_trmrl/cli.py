@@ -89,14 +89,23 @@ def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]
 
 
 def _apply_protocol(args: argparse.Namespace) -> None:
-    """``evaluate --protocol``: the preset's values for the protocol flags the command line left out."""
+    """
+    ``evaluate --protocol``: the preset's values for the protocol flags the command line left out (``--n-tasks``,
+    ``--n-episodes``, ``--n-exploration-episodes``, ``--stochastic`` / ``--no-stochastic``).
+    """
     from sb3_trmrl.evaluation import META_TEST_PROTOCOLS
 
     protocol = META_TEST_PROTOCOLS[args.protocol]
     for name in ("n_tasks", "n_episodes", "n_exploration_episodes"):
         if getattr(args, name) is None:
             setattr(args, name, getattr(protocol, name))
-    args.stochastic = args.stochastic or not protocol.deterministic
+    if args.stochastic is None:
+        args.stochastic = not protocol.deterministic
+    if not 0 <= args.n_exploration_episodes < args.n_episodes:
+        raise SystemExit(
+            f"--n-exploration-episodes {args.n_exploration_episodes} must be in [0, --n-episodes {args.n_episodes}) "
+            f"(--protocol {args.protocol} sets {protocol.n_exploration_episodes} of {protocol.n_episodes})"
+        )
 
 
 def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
@@ -109,7 +118,8 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
     result = evaluate_meta(model, args.env_id, record_features=args.features, **protocol)
     print(result.table())
     print(f"({time.perf_counter() - start:.1f} s)")
-    output = Path(args.output) if args.output else model_path.parent / "meta_test.json"
+    default = "meta_test.json" if args.protocol == "paper" else f"meta_test_{args.protocol}.json"  # plot reads the first
+    output = Path(args.output) if args.output else model_path.parent / default
     with open(output, "w") as file:
         json.dump(result.to_dict(), file, indent=2)
     print(f"Wrote {output}")
@@ -223,7 +233,7 @@ def _add_meta_test_arguments(parser: argparse.ArgumentParser, n_episodes: int | 
             "--protocol",
             default="paper",
             choices=sorted(META_TEST_PROTOCOLS),
-            help="the defaults of the flags below: "
+            help="the defaults of --n-tasks, --n-episodes, --n-exploration-episodes and --stochastic: "
             + "; ".join(f"{name}: {protocol.description}" for name, protocol in sorted(META_TEST_PROTOCOLS.items())),
         )
         parser.add_argument(
@@ -232,12 +242,19 @@ def _add_meta_test_arguments(parser: argparse.ArgumentParser, n_episodes: int | 
             default=None,
             help="leading episodes per trial left out of the printed evaluation success (they still run)",
         )
+        parser.add_argument(
+            "--stochastic",
+            action=argparse.BooleanOptionalAction,
+            default=None,
+            help="sample actions, or --no-stochastic: the mean action (default: --protocol's)",
+        )
     n_tasks = None if n_episodes is None else 20
     parser.add_argument("--n-tasks", type=int, default=n_tasks, help="held-out tasks of the meta-test")
     parser.add_argument("--n-episodes", type=int, default=n_episodes)
     parser.add_argument("--split", default="test", choices=SPLITS)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--stochastic", action="store_true", help="sample actions (default: mean action)")
+    if n_episodes is not None:
+        parser.add_argument("--stochastic", action="store_true", help="sample actions (default: mean action)")
     parser.add_argument("--env-kwargs", nargs="*", help="key:value, e.g. velocity_range:(3,4) for the OOD test")
     parser.add_argument("--vecnormalize", default=None, help="VecNormalize stats (.pkl)")
     parser.add_argument("--device", default="auto")
@@ -275,7 +292,9 @@ def _parser() -> argparse.ArgumentParser:
 
     evaluate = commands.add_parser("evaluate", help="meta-test a model on held-out tasks (table + JSON)")
     _add_meta_test_arguments(evaluate, n_episodes=None)  # --protocol's
-    evaluate.add_argument("--output", default=None, help="JSON path (default: meta_test.json beside the model)")
+    evaluate.add_argument(
+        "--output", default=None, help="JSON path (default beside the model: meta_test.json, meta_test_<protocol>.json)"
+    )
     evaluate.add_argument("--features", action="store_true", help="also save the working-memory features (for the PCA plot)")
     evaluate.set_defaults(handler=_evaluate)
 

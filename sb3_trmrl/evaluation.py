@@ -54,7 +54,8 @@ class MetaTestProtocol:
     :param n_episodes: sequential episodes per trial
     :param deterministic: mean actions (``False``: sampled from the policy)
     :param n_exploration_episodes: leading episodes of each trial left out of
-        :meth:`MetaEvalResult.evaluation_success` (they still run, and the policy still sees them)
+        :meth:`MetaEvalResult.evaluation_success` (they still run; a policy with memory across the trial adapts
+        in them, TrMRL with ``memory="episode"`` does not)
     :param description: where the protocol comes from, in words
     """
 
@@ -299,8 +300,8 @@ def evaluate_meta(
         :meth:`~MetaEvalResult.evaluation_success` leaves out (they run all the same)
     :return: the per-episode and per-step results
     """
-    tasks_env = make_eval_vec_env(env_id, n_tasks, n_episodes, split, env_kwargs, wrapper_class)  # checks n_episodes
-    _check_exploration(n_exploration_episodes, n_episodes)
+    _check_exploration(n_exploration_episodes, check_positive_int("n_episodes", n_episodes))  # before any env is built
+    tasks_env = make_eval_vec_env(env_id, n_tasks, n_episodes, split, env_kwargs, wrapper_class)
     vec_env: VecEnv = tasks_env
     if normalization is not None:
         vec_env = _frozen_normalization(normalization, vec_env)

@@ -127,7 +127,11 @@ def test_selection_reads_the_first_best_validation(learning: ModuleType, tmp_pat
     # equal success: the callback keeps the higher mean return (MetaEvalCallback's meta_eval_rank)
     returns = [(100, 0.5, "train", 4000.0), (200, 0.96, "train", 4635.0), (300, 0.96, "train", 4688.0)]
     tied = learning._selection(_meta_eval_log(tmp_path / "tied", returns))
-    assert tied is not None and (tied["steps"], tied["score"]) == (300, 0.96)
+    assert tied is not None and (tied["steps"], tied["score"], tied["rule"]) == (300, 0.96, learning.RANK_RULE)
+    assert selection["rule"] == learning.RANK_RULE
+    # a run trained before ties went by the return kept the first of the tie: read as such, not refused
+    former = learning._selection(_meta_eval_log(tmp_path / "former", returns, best_steps=200))
+    assert former is not None and (former["steps"], former["rule"]) == (200, learning.FORMER_RANK_RULE)
     # one evaluation on the held-out tasks makes best/ a pick on the meta-test tasks: no validated row
     assert learning._selection(_meta_eval_log(tmp_path / "mixed", [(100, 0.5, "train"), (200, 0.9, "test")])) is None
     assert learning._selection(tmp_path / "none") is None
@@ -444,6 +448,23 @@ def test_merge_reports_refuses_tables_that_do_not_join(merge: ModuleType) -> Non
     no_ood["methods"] = {"mlp": {"seeds": [7], "meta_test_returns": [[-2.0, -2.0]]}}
     with pytest.raises(SystemExit, match=r"mlp: 1 ood_returns for 2 seeds"):
         merge.merge([("a.json", base), ("b.json", no_ood)])
+
+    # MetaWorld pieces: the sampled-action protocol is checked where recorded, and a piece without its rows is refused
+    paper = "10 held-out tasks, ..."
+    mw_a = {**_report([[-1.0]]), "paper_metaworld_protocol": paper}
+    mw_a["methods"] = {"trmrl": {"seeds": [3], "meta_test_returns": [[1.0]], "paper_metaworld_success": [0.9]}}
+    mw_b = {**_report([[-1.0]]), "paper_metaworld_protocol": paper}
+    mw_b["methods"] = {"trmrl": {"seeds": [4], "meta_test_returns": [[2.0]], "paper_metaworld_success": [0.8]}}
+    joined = merge.merge([("a.json", mw_a), ("b.json", mw_b)])
+    assert joined["paper_metaworld_protocol"] == paper and joined["methods"]["trmrl"]["paper_metaworld_success"] == [0.9, 0.8]
+    assert joined["summary"]["trmrl"]["paper_metaworld_success_mean"] == pytest.approx(0.85)
+    assert "paper_metaworld_protocol" not in merge.merge([("a.json", base)])
+    with pytest.raises(SystemExit, match=r"b.json has paper_metaworld_protocol 'other', a.json has '10 held-out"):
+        merge.merge([("a.json", mw_a), ("b.json", {**mw_b, "paper_metaworld_protocol": "other"})])
+    old_piece = {k: v for k, v in mw_b.items() if k != "paper_metaworld_protocol"}
+    old_piece["methods"] = {"trmrl": {"seeds": [4], "meta_test_returns": [[2.0]]}}  # reported before the protocol
+    with pytest.raises(SystemExit, match=r"trmrl: 1 paper_metaworld_success for 2 seeds"):
+        merge.merge([("a.json", mw_a), ("b.json", old_piece)])
 
 
 def test_episode_differences_are_paired_and_clustered_by_task() -> None:

@@ -276,13 +276,20 @@ def test_cli_train_evaluate_plot(tmp_path, capsys):
     assert result["n_tasks"] == 3 and len(result["returns_per_episode"]) == 2
     assert result["deterministic"] is True and result["n_exploration_episodes"] == 0
     assert "episode" in capsys.readouterr().out
-    # The paper's MetaWorld protocol as a preset; a flag given beside it wins.
-    paper = tmp_path / "paper_metaworld.json"
+    # The paper's MetaWorld protocol as a preset, into its own file; a flag given beside it wins.
     model = str(folder / "model.zip")
-    main(["evaluate", model, ENV_ID, "--protocol", "paper_metaworld", "--n-tasks", "2", "--output", str(paper)])
-    result = json.load(open(paper))
+    main(["evaluate", model, ENV_ID, "--protocol", "paper_metaworld", "--n-tasks", "2"])
+    result = json.load(open(folder / "meta_test_paper_metaworld.json"))
     assert (result["n_tasks"], result["n_episodes"], result["n_exploration_episodes"]) == (2, 20, 10)
     assert result["deterministic"] is False
+    assert json.load(open(folder / "meta_test.json"))["n_episodes"] == 2  # the paper test's file is left as it was
+    mean = tmp_path / "mean.json"
+    flags = ["--n-episodes", "3", "--n-exploration-episodes", "1", "--no-stochastic", "--output", str(mean)]
+    main(["evaluate", model, ENV_ID, "--protocol", "paper_metaworld", "--n-tasks", "1", *flags])
+    result = json.load(open(mean))
+    assert (result["n_episodes"], result["n_exploration_episodes"], result["deterministic"]) == (3, 1, True)
+    with pytest.raises(SystemExit, match=r"--n-exploration-episodes 10 must be in \[0, --n-episodes 6\)"):
+        main(["evaluate", model, ENV_ID, "--protocol", "paper_metaworld", "--n-episodes", "6"])
     main(["plot", str(folder)])
     for name in ("learning_curve", "adaptation", "online_reward", "working_memory_pca"):
         assert (folder / "plots" / f"{name}.png").stat().st_size > 1000
