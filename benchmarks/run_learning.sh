@@ -132,3 +132,14 @@ for m in model best/best_model; do $PY -m sb3_trmrl evaluate benchmarks/runs_rea
 $PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2/model.zip TrMRL-ML1-Reach-v0 --n-tasks 50 --n-episodes 1 --stochastic --output benchmarks/results/ml1_reach_fresh_n20.final_50goals_stochastic_seed2.json
 # ML1-Push memoryless MLP at 2 M steps (session 12), in the same report as the oracle:
 $PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --runs oracle:0 mlp:0 --runs-folder benchmarks/runs_push --output benchmarks/results/ml1_push.json
+# session 13: ML1-Reach fresh goals, seed 4 on the id (ppo.yml, monitored on 5 held-out goals as usual). Its report,
+# like every MetaWorld report from now on, also holds the paper's MetaWorld meta-test (paper_metaworld_success:
+# 10 held-out goals, 10 exploration + 10 evaluation episodes, sampled actions); seed 3's report was re-run for it:
+$PY benchmarks/learning.py TrMRL-ML1-Reach-Fresh-v0 --budget 2000000 --runs trmrl:4 --runs-folder benchmarks/runs_reach_fresh_s4 --output benchmarks/results/ml1_reach_fresh_seed4.json
+$PY benchmarks/merge_reports.py benchmarks/results/ml1_reach_fresh_validated.json benchmarks/results/ml1_reach_fresh_seed4.json --output benchmarks/results/ml1_reach_fresh_seeds34.json
+# seed 2 (its run predates the id: TrMRL-ML1-Reach-v0 with the id's kwargs, read from its run folder) under that protocol:
+$PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2/model.zip TrMRL-ML1-Reach-v0 --protocol paper_metaworld --output benchmarks/results/ml1_reach_fresh_n20.final_paper_metaworld_seed2.json
+# and the three final models under the paper's MetaWorld protocol on all 50 held-out goals:
+$PY -m sb3_trmrl evaluate benchmarks/runs_reach_fresh_s4/trmrl/TrMRL-ML1-Reach-Fresh-v0_4/model.zip TrMRL-ML1-Reach-Fresh-v0 --protocol paper_metaworld --n-tasks 50 --output benchmarks/results/ml1_reach_fresh.final_paper_metaworld_50goals_seed4.json
+$PY -m sb3_trmrl evaluate benchmarks/runs_reach_fresh_val/trmrl/TrMRL-ML1-Reach-Fresh-v0_3/model.zip TrMRL-ML1-Reach-Fresh-v0 --protocol paper_metaworld --n-tasks 50 --output benchmarks/results/ml1_reach_fresh.final_paper_metaworld_50goals_seed3.json
+$PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2/model.zip TrMRL-ML1-Reach-v0 --protocol paper_metaworld --n-tasks 50 --output benchmarks/results/ml1_reach_fresh.final_paper_metaworld_50goals_seed2.json
