@@ -62,8 +62,9 @@ TrMRL-ML1-Reach-v0: &metaworld
 
 # ML1-Reach meta-trained to adapt to new goals (the id's defaults: a fresh goal per trial, a 20-transition
 # window, one episode per trial; two deviations, README "Fresh ML1 goals"), the MetaWorld setup that learns
-# here: 0.85, 0.90 and 0.85 held-out success at 2 M steps (3 seeds; README, Results, ML1-Reach). Not comparable
-# with published ML1 numbers, which meta-train on ML1's 50 goals.
+# here, at 2 M steps: 0.976, 0.918, 0.990 held-out success on all 50 goals under the paper's MetaWorld meta-test
+# (sampled actions; 3 seeds), 0.85, 0.90, 0.85, 0.75, 0.90 with mean actions on 20 goals (5 seeds; README,
+# Results, ML1-Reach). Not comparable with published ML1 numbers, which meta-train on ML1's 50 goals.
 TrMRL-ML1-Reach-Fresh-v0:
   <<: *metaworld
   n_timesteps: !!float 2e6
