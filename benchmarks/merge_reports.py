@@ -140,12 +140,7 @@ def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
     all_params = [merged["params"] for merged in methods.values()]
     return {
         **{key: _shared(first, key) for key in SHARED},
-        **{
-            key: value
-            for key in OPTIONAL
-            for value in [next((r[key] for _, r in pieces if key in r), None)]
-            if value is not None
-        },
+        **{key: report[key] for _, report in pieces for key in OPTIONAL if key in report},  # equal where recorded
         **({"params": all_params[0]} if all_params[0] and all(p == all_params[0] for p in all_params) else {}),
         "commands": [report["commands"] for _, report in pieces if "commands" in report],
         "merged_from": [path for path, _ in pieces],

@@ -93,7 +93,7 @@ def _apply_protocol(args: argparse.Namespace) -> None:
     ``evaluate --protocol``: the preset's values for the protocol flags the command line left out (``--n-tasks``,
     ``--n-episodes``, ``--n-exploration-episodes``, ``--stochastic`` / ``--no-stochastic``).
     """
-    from sb3_trmrl.evaluation import META_TEST_PROTOCOLS
+    from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaTestProtocol
 
     protocol = META_TEST_PROTOCOLS[args.protocol]
     for name in ("n_tasks", "n_episodes", "n_exploration_episodes"):
@@ -101,11 +101,13 @@ def _apply_protocol(args: argparse.Namespace) -> None:
             setattr(args, name, getattr(protocol, name))
     if args.stochastic is None:
         args.stochastic = not protocol.deterministic
-    if not 0 <= args.n_exploration_episodes < args.n_episodes:
+    try:  # the protocol's own checks, before the model is loaded
+        MetaTestProtocol(args.n_tasks, args.n_episodes, not args.stochastic, args.n_exploration_episodes)
+    except ValueError as error:
         raise SystemExit(
-            f"--n-exploration-episodes {args.n_exploration_episodes} must be in [0, --n-episodes {args.n_episodes}) "
-            f"(--protocol {args.protocol} sets {protocol.n_exploration_episodes} of {protocol.n_episodes})"
-        )
+            f"evaluate: {error} (--protocol {args.protocol} sets {protocol.n_exploration_episodes} exploration "
+            f"episodes of {protocol.n_episodes}; give --n-tasks, --n-episodes, --n-exploration-episodes to change them)"
+        ) from error
 
 
 def _evaluate(args: argparse.Namespace) -> dict[str, Any]:

@@ -288,7 +288,7 @@ def test_cli_train_evaluate_plot(tmp_path, capsys):
     main(["evaluate", model, ENV_ID, "--protocol", "paper_metaworld", "--n-tasks", "1", *flags])
     result = json.load(open(mean))
     assert (result["n_episodes"], result["n_exploration_episodes"], result["deterministic"]) == (3, 1, True)
-    with pytest.raises(SystemExit, match=r"--n-exploration-episodes 10 must be in \[0, --n-episodes 6\)"):
+    with pytest.raises(SystemExit, match=r"n_exploration_episodes must be an int in \[0, n_episodes=6\), got 10"):
         main(["evaluate", model, ENV_ID, "--protocol", "paper_metaworld", "--n-episodes", "6"])
     main(["plot", str(folder)])
     for name in ("learning_curve", "adaptation", "online_reward", "working_memory_pca"):
