@@ -143,3 +143,5 @@ $PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2/m
 $PY -m sb3_trmrl evaluate benchmarks/runs_reach_fresh_s4/trmrl/TrMRL-ML1-Reach-Fresh-v0_4/model.zip TrMRL-ML1-Reach-Fresh-v0 --protocol paper_metaworld --n-tasks 50 --output benchmarks/results/ml1_reach_fresh.final_paper_metaworld_50goals_seed4.json
 $PY -m sb3_trmrl evaluate benchmarks/runs_reach_fresh_val/trmrl/TrMRL-ML1-Reach-Fresh-v0_3/model.zip TrMRL-ML1-Reach-Fresh-v0 --protocol paper_metaworld --n-tasks 50 --output benchmarks/results/ml1_reach_fresh.final_paper_metaworld_50goals_seed3.json
 $PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2/model.zip TrMRL-ML1-Reach-v0 --protocol paper_metaworld --n-tasks 50 --output benchmarks/results/ml1_reach_fresh.final_paper_metaworld_50goals_seed2.json
+# the memoryless MLP baseline on the id (session 13), both tests:
+$PY benchmarks/learning.py TrMRL-ML1-Reach-Fresh-v0 --budget 2000000 --runs mlp:0 --runs-folder benchmarks/runs_reach_fresh_s4 --output benchmarks/results/ml1_reach_fresh_mlp.json
