@@ -48,6 +48,7 @@ import torch as th
 import yaml
 
 import sb3_trmrl
+from sb3_trmrl import ENV_IDS
 from sb3_trmrl.cli import key_values
 from sb3_trmrl.evaluation import (
     META_EVAL_LOG,
@@ -169,8 +170,8 @@ def _evaluate(
 
 
 def is_metaworld(env_id: str) -> bool:
-    """Whether ``env_id`` is a MetaWorld meta-task (``TrMRL-ML1-*``, ``TrMRL-ML45-v0``)."""
-    return env_id.startswith("TrMRL-ML1-") or env_id == "TrMRL-ML45-v0"
+    """Whether ``env_id`` is a MetaWorld meta-task (``TrMRL-ML1-*``, ``TrMRL-ML45-v0``), by its registered env class."""
+    return ENV_IDS.get(env_id, ("", {}))[0].startswith("sb3_trmrl.envs.metaworld:")
 
 
 def _add_paper_metaworld_success(entry: dict[str, Any], folder: Path, env_id: str, model: Path | None = None) -> None:
@@ -199,12 +200,12 @@ def _metaworld_name(env_id: str, run: Run) -> str | None:
     window cleared per episode (the baselines' wrapped observations, RL²'s recurrent state, ``memory="trial"``),
     which ``MetaWorldAgent`` cannot drive.
     """
+    if not is_metaworld(env_id):
+        return None
     if run.wrapper_class() is not None or run.algo != "ppo" or run.eval_env_kwargs().get("memory", "episode") != "episode":
         return None
     if env_id == "TrMRL-ML45-v0":
         return "ML45"
-    if not env_id.startswith("TrMRL-ML1-"):
-        return None
     kwargs = run.env_kwargs_in_effect()
     if "task_name" not in kwargs:
         raise ValueError(f"Run {run.folder} of {env_id!r} has no task_name in its env_kwargs")
