@@ -1,7 +1,7 @@
 """MetaWorld's own evaluators on a finished ML1 run: ``evaluation`` (multi-task) and ``metalearning`` (meta-RL).
 
 Both count the first episodes to *finish* across parallel envs and end an episode at its first success, so
-they over-sample short, successful episodes (README, Results, ML1-Reach); quote them only next to results
+they over-sample short, successful episodes (benchmarks/results/README.md, ML1-Reach); quote them only next to results
 computed the same way. ``benchmarks/learning.py`` already records ``evaluation``; this adds the meta-RL one.
 
 Usage:

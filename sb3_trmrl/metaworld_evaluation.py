@@ -6,7 +6,7 @@ them (cleared when an episode ends, as in the paper's code) and asks the model f
 are then MetaWorld's: success rate and returns per test task, with its terminate-on-success protocol.
 
 Both MetaWorld evaluators count the first episodes to *finish* across parallel envs and end an episode at
-its first success, so they over-represent short, successful episodes (README, "Results", ML1-Reach);
+its first success, so they over-represent short, successful episodes (benchmarks/results/README.md, ML1-Reach);
 compare their numbers only with numbers computed the same way. :func:`sb3_trmrl.evaluate_meta` scores
 every task's episodes.
 """

@@ -19,7 +19,7 @@ TrMRL-PointGoal-v0:
 
 TrMRL-HalfCheetahVel-v0: &cheetah
   policy: TrMRLPolicy
-  n_envs: 20               # paper (20 tasks per iteration); with 8, 2 M steps learn in fewer seeds (README, Results)
+  n_envs: 20               # paper (20 tasks per iteration); with 8, 2 M steps learn in fewer seeds (benchmarks/results/README.md)
   n_timesteps: !!float 2e6
   n_steps: 400             # one 2 x 200-step trial per env
   batch_size: 400
@@ -33,17 +33,17 @@ TrMRL-HalfCheetahVel-v0: &cheetah
 
 TrMRL-HalfCheetahDir-v0:
   <<: *cheetah
-  n_envs: 8                # measured with 8 (README, Results); 20 untested here
+  n_envs: 8                # measured with 8 (benchmarks/results/README.md); 20 untested here
   policy_kwargs: "dict(preset='cpu', init_std=0.5, value_function='shared')"   # paper: shared value function
 
 TrMRL-AntDir-v0:
   <<: *cheetah
-  n_envs: 8                # measured with 8 (README, Results); 20 untested here
+  n_envs: 8                # measured with 8 (benchmarks/results/README.md); 20 untested here
   gamma: 0.92              # paper
   policy_kwargs: "dict(preset='cpu', init_std=0.5, value_function='shared', output_weights_scale=0.01)"
 
 # MetaWorld: checked on Reach at 2 M steps, where it does NOT learn yet (15 % held-out success; the oracle
-# reaches 95 % with these PPO settings): README, Results. The 5 M budget below is untested on ML1's goals;
+# reaches 95 % with these PPO settings): benchmarks/results/README.md. The 5 M budget below is untested on ML1's goals;
 # with train_goals='fresh' (a deviation) it gave no gain over 2 M (65 % held-out success, one seed).
 TrMRL-ML1-Reach-v0: &metaworld
   policy: TrMRLPolicy
@@ -63,8 +63,8 @@ TrMRL-ML1-Reach-v0: &metaworld
 # ML1-Reach meta-trained to adapt to new goals (the id's defaults: a fresh goal per trial, a 20-transition
 # window, one episode per trial; two deviations, README "Fresh ML1 goals"), the MetaWorld setup that learns
 # here, at 2 M steps: 0.976, 0.918, 0.990 held-out success on all 50 goals under the paper's MetaWorld meta-test
-# (sampled actions; 3 seeds), 0.85, 0.90, 0.85, 0.75, 0.90 with mean actions on 20 goals (5 seeds; README,
-# Results, ML1-Reach). Not comparable with published ML1 numbers, which meta-train on ML1's 50 goals.
+# (sampled actions; 3 seeds), 0.85, 0.90, 0.85, 0.75, 0.90 with mean actions on 20 goals (5 seeds;
+# benchmarks/results/README.md, ML1-Reach). Not comparable with published ML1 numbers, which meta-train on ML1's 50 goals.
 TrMRL-ML1-Reach-Fresh-v0:
   <<: *metaworld
   n_timesteps: !!float 2e6
