@@ -1,0 +1,73 @@
+"""The README and the results record name only result files and links that exist."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ("README.md", "benchmarks/results/README.md")
+
+
+def expand_braces(pattern: str) -> list[str]:
+    """``a.{json,png}`` -> ``["a.json", "a.png"]`` (shell brace expansion, nested braces not needed)."""
+    match = re.search(r"\{([^{}]*)\}", pattern)
+    if match is None:
+        return [pattern]
+    head, tail = pattern[: match.start()], pattern[match.end() :]
+    return [path for option in match.group(1).split(",") for path in expand_braces(head + option + tail)]
+
+
+def named_result_files(text: str) -> set[str]:
+    """Every ``benchmarks/results/...`` path a text names, except a command's ``--output`` (it may not have run)."""
+    text = re.sub(r"--output\s+\S+", "", text)
+    names = re.findall(r"benchmarks/results/[\w.{},*\-]+", text)
+    return {path for name in names for path in expand_braces(name.rstrip(".,-"))}
+
+
+def test_expand_braces() -> None:
+    assert expand_braces("a.{json,*.png}") == ["a.json", "a.*.png"]
+    assert expand_braces("a_{1,2}.{x,y}") == ["a_1.x", "a_1.y", "a_2.x", "a_2.y"]
+    assert expand_braces("plain.json") == ["plain.json"]
+
+
+def test_named_result_files_skips_outputs() -> None:
+    text = "see `benchmarks/results/a.{json,png}`; `learning.py --output benchmarks/results/b.json`."
+    assert named_result_files(text) == {"benchmarks/results/a.json", "benchmarks/results/a.png"}
+
+
+@pytest.mark.parametrize("doc", DOCS)
+def test_result_files_named_in_docs_exist(doc: str) -> None:
+    missing = [path for path in named_result_files((ROOT / doc).read_text()) if not list(ROOT.glob(path))]
+    assert not missing, f"{doc} names result files that do not exist: {sorted(missing)}"
+
+
+def github_anchor(heading: str) -> str:
+    """The anchor GitHub gives a markdown heading: lower case, punctuation dropped, spaces as ``-``."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def test_github_anchor() -> None:
+    assert github_anchor("ML1-Reach") == "ml1-reach"
+    assert github_anchor("Quick start: the two commands") == "quick-start-the-two-commands"
+
+
+@pytest.mark.parametrize("doc", DOCS)
+def test_links_in_docs_resolve(doc: str) -> None:
+    path = ROOT / doc
+    text = path.read_text()
+    anchors = {github_anchor(heading) for heading in re.findall(r"^#+ (.+)$", text, flags=re.MULTILINE)}
+    links = re.findall(r"\]\(([^)\s]+)\)", text)
+    assert links, f"{doc} has no links to check"
+    broken = []
+    for link in links:
+        target, _, anchor = link.partition("#")
+        if "://" in target:
+            continue
+        if target and not (path.parent / target).exists():
+            broken.append(link)
+        elif not target and anchor not in anchors:
+            broken.append(link)
+    assert not broken, f"{doc} has links to missing files or headings: {broken}"
