@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import json
 
 import numpy as np
@@ -121,7 +122,11 @@ def test_protocol_presets_are_the_papers():
         "n_episodes": 6,
         "deterministic": True,
         "n_exploration_episodes": 0,
-    }  # reference §5, evaluate_meta's defaults
+    }  # reference §5
+    defaults = inspect.signature(evaluate_meta).parameters
+    assert {key: defaults[key].default for key in META_TEST_PROTOCOLS["paper"].kwargs()} == (
+        META_TEST_PROTOCOLS["paper"].kwargs()
+    )  # evaluate_meta's defaults are the "paper" preset, spelled out in its signature for help()
     assert META_TEST_PROTOCOLS["paper_metaworld"].kwargs() == {
         "n_tasks": 10,
         "n_episodes": 20,
