@@ -71,3 +71,34 @@ def test_links_in_docs_resolve(doc: str) -> None:
         elif not target and anchor not in anchors:
             broken.append(link)
     assert not broken, f"{doc} has links to missing files or headings: {broken}"
+
+
+def table_row_widths(text: str) -> list[tuple[int, int, int]]:
+    """``(line number, cells, header cells)`` of every markdown table row, a ``|`` inside a code span not counted."""
+
+    def width(row: str) -> int:
+        return len(re.sub(r"`[^`]*`", "", row).replace("\\|", "").strip().strip("|").split("|"))
+
+    lines = text.split("\n")
+    rows = []
+    for k in range(1, len(lines)):
+        if re.fullmatch(r"\s*\|[\s:|-]+\|\s*", lines[k]) and lines[k - 1].lstrip().startswith("|"):
+            header = width(lines[k - 1])
+            end = k + 1
+            while end < len(lines) and lines[end].lstrip().startswith("|"):
+                rows.append((end + 1, width(lines[end]), header))
+                end += 1
+    return rows
+
+
+def test_table_row_widths() -> None:
+    text = "| a | b |\n|---|---|\n| `x | y` | 2 |\n| 3 |\n"
+    assert table_row_widths(text) == [(3, 2, 2), (4, 1, 2)]
+
+
+@pytest.mark.parametrize("doc", DOCS)
+def test_table_rows_match_their_header(doc: str) -> None:
+    rows = table_row_widths((ROOT / doc).read_text())
+    assert rows, f"{doc} has no tables to check"
+    wrong = [(line, cells, header) for line, cells, header in rows if cells != header]
+    assert not wrong, f"{doc}: rows (line, cells, header cells) whose width differs from their header: {wrong}"
