@@ -27,7 +27,7 @@ from typing import Any
 
 from sb3_trmrl.envs.tasks import SPLITS
 from sb3_trmrl.evaluation import evaluate_meta
-from sb3_trmrl.plots import pyplot
+from sb3_trmrl.plots import pyplot, set_env_steps_axis
 from sb3_trmrl.training import Run
 
 
@@ -97,7 +97,7 @@ def plot(rows: list[dict[str, Any]], output: Path, title: str, split: str = "tes
     values = [row["success_per_episode"][0] if has_success else row["returns_per_episode"][0] for row in rows]
     figure, axes = plt.subplots(figsize=(6, 3.5))
     axes.plot([row["steps"] for row in rows], values, marker="o")
-    axes.set_xlabel("env steps")
+    set_env_steps_axis(axes)
     which = "held-out" if split == "test" else "train-split"
     axes.set_ylabel(f"{which} success, episode 1" if has_success else f"{which} return, episode 1")
     if has_success:

@@ -14,6 +14,7 @@ import numpy as np
 from sb3_trmrl.evaluation import META_EVAL_LOG, read_meta_eval_log
 
 __all__ = [
+    "format_env_steps",
     "plot_adaptation",
     "plot_learning_curve",
     "plot_online_reward",
@@ -21,8 +22,32 @@ __all__ = [
     "plot_working_memory_pca",
     "pyplot",
     "save_with_side_legend",
+    "set_env_steps_axis",
     "task_scalar",
 ]
+
+
+def format_env_steps(steps: float, _position: Any = None) -> str:
+    """
+    A step count as a short axis label: ``800000`` -> ``"800k"``, ``2e6`` -> ``"2M"``, ``1.25e6`` -> ``"1.25M"``
+    (a matplotlib ``FuncFormatter``; plain matplotlib runs labels like ``600000700000`` together below 1 M).
+
+    :param steps: the step count
+    :param _position: the tick position, unused (matplotlib passes it)
+    :return: the label
+    """
+    for scale, suffix in ((1e6, "M"), (1e3, "k")):
+        if abs(steps) >= scale:
+            return f"{steps / scale:.3g}{suffix}"
+    return f"{steps:.3g}"
+
+
+def set_env_steps_axis(axis: Any) -> None:
+    """Label ``axis``'s x axis "env steps" with :func:`format_env_steps` ticks (a matplotlib ``Axes``)."""
+    from matplotlib.ticker import FuncFormatter
+
+    axis.set_xlabel("env steps")
+    axis.xaxis.set_major_formatter(FuncFormatter(format_env_steps))
 
 
 def pyplot() -> Any:
@@ -121,9 +146,10 @@ def plot_learning_curve(
             (line,) = axis.plot(grid, values.mean(axis=0), label=f"{label} ({len(curves)} seed{'s' * (len(curves) > 1)})")
             if len(curves) > 1:
                 axis.fill_between(grid, values.min(axis=0), values.max(axis=0), color=line.get_color(), alpha=0.2)
-    train_axis.set(title="Training (train tasks)", xlabel="env steps", ylabel="return per trial")
-    test_axis.set(title=meta_eval_title(runs), xlabel="env steps", ylabel="mean return per episode")
+    train_axis.set(title="Training (train tasks)", ylabel="return per trial")
+    test_axis.set(title=meta_eval_title(runs), ylabel="mean return per episode")
     for axis in (train_axis, test_axis):
+        set_env_steps_axis(axis)
         axis.grid(alpha=0.3)
         if axis.lines:
             axis.legend()

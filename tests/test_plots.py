@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from sb3_trmrl.plots import meta_eval_title
+from sb3_trmrl.plots import format_env_steps, meta_eval_title
 
 
 def _run(folder: Path, *splits: str) -> Path:
@@ -22,3 +22,15 @@ def test_meta_eval_title_names_the_split(tmp_path: Path) -> None:
     assert meta_eval_title([validated]) == "Validation (training-distribution tasks)"
     assert meta_eval_title([held_out, validated]) == "Meta-evaluation (held-out or training-distribution tasks)"
     assert meta_eval_title([tmp_path / "no_log"]) == "Meta-test (held-out tasks)"
+
+
+def test_format_env_steps() -> None:
+    assert [format_env_steps(x) for x in (0, 500, 20_000, 800_000, 1_000_000, 1_250_000, 2e7)] == [
+        "0",
+        "500",
+        "20k",
+        "800k",
+        "1M",
+        "1.25M",
+        "20M",
+    ]
