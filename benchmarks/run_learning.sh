@@ -145,3 +145,10 @@ $PY -m sb3_trmrl evaluate benchmarks/runs_reach_fresh_val/trmrl/TrMRL-ML1-Reach-
 $PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2/model.zip TrMRL-ML1-Reach-v0 --protocol paper_metaworld --n-tasks 50 --output benchmarks/results/ml1_reach_fresh.final_paper_metaworld_50goals_seed2.json
 # the memoryless MLP baseline on the id (session 13), both tests:
 $PY benchmarks/learning.py TrMRL-ML1-Reach-Fresh-v0 --budget 2000000 --runs mlp:0 --runs-folder benchmarks/runs_reach_fresh_s4 --output benchmarks/results/ml1_reach_fresh_mlp.json
+# session 14: TrMRL on ML1-Push with fresh goals (Reach-Fresh's kwargs); stopped with Ctrl-C after its 800k checkpoint
+# (127 env steps/s here; 2 M ~4.4 h), rerunning resumes it. Its 800k checkpoint under both meta-tests:
+$PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 n_transitions:20 --runs trmrl:0 --runs-folder benchmarks/runs_push_fresh --output benchmarks/results/ml1_push_fresh.json
+$PY -m sb3_trmrl evaluate benchmarks/runs_push_fresh/trmrl/TrMRL-ML1-Push-v0_0/checkpoints/rl_model_800000_steps.zip TrMRL-ML1-Push-v0 --features --output benchmarks/runs_push_fresh/trmrl/TrMRL-ML1-Push-v0_0/meta_test.json
+cp benchmarks/runs_push_fresh/trmrl/TrMRL-ML1-Push-v0_0/meta_test.json benchmarks/results/ml1_push_fresh.checkpoint_800k.json
+$PY -m sb3_trmrl evaluate benchmarks/runs_push_fresh/trmrl/TrMRL-ML1-Push-v0_0/checkpoints/rl_model_800000_steps.zip TrMRL-ML1-Push-v0 --protocol paper_metaworld --output benchmarks/results/ml1_push_fresh.checkpoint_800k_paper_metaworld.json
+$PY -m sb3_trmrl plot benchmarks/runs_push_fresh/trmrl/TrMRL-ML1-Push-v0_0
