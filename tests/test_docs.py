@@ -1,4 +1,4 @@
-"""The README and the results record name only result files and links that exist."""
+"""The README and the results record: the result files they name exist, their links resolve, their tables are whole."""
 
 from __future__ import annotations
 
