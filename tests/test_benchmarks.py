@@ -558,3 +558,29 @@ def test_learning_reports_the_validated_pick_beside_the_final_model(tmp_path: Pa
     # reporting the same runs without the rule is refused, not mislabelled (the other refusals: the test above)
     failed = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
     assert failed.returncode != 0 and "give --validation-tasks 2 --validation-episodes 1" in failed.stderr
+
+
+@pytest.mark.metaworld
+def test_closest_approach_measures_the_model_it_is_given(tmp_path: Path) -> None:
+    """``--model`` plays that model with the stats saved beside it; the object's numbers hang together."""
+    import shutil
+
+    from sb3_trmrl.training import train
+
+    tiny = {"n_envs": 1, "n_steps": 40, "batch_size": 40, "n_epochs": 1, "env_kwargs": {"episode_length": 40}}
+    _, run = train(
+        "TrMRL-ML1-Push-v0", n_timesteps=40, log_folder=tmp_path, progress_bar=False, verbose=0, save_freq=40, overrides=tiny
+    )
+    folder = Path(run.folder)
+    module = _script("closest_approach")
+    final = module.closest_approach(str(folder), "test", 1)
+    copy = folder / "checkpoints" / "rl_model_999_steps.zip"  # the final model and its stats, as a checkpoint
+    shutil.copy(folder / "model.zip", copy)
+    shutil.copy(folder / "vecnormalize.pkl", folder / "checkpoints" / "rl_model_vecnormalize_999_steps.pkl")
+    assert module.closest_approach(str(folder), "test", 1, model_path=str(copy)) == final
+    before_update = module.closest_approach(str(folder), "test", 1, model_path=str(copy.with_name("rl_model_40_steps.zip")))
+    assert before_update["final_hand"] != final["final_hand"]  # saved during the rollout, before PPO's update
+    assert final["closest_m"][0] <= min(final["first_m"][0], final["final_m"][0])
+    hand, puck = np.array(final["final_hand"][0]), np.array(final["final_object"][0])
+    assert final["final_hand_to_object_m"][0] == pytest.approx(float(np.linalg.norm(hand - puck)))
+    assert final["final_m"][0] == pytest.approx(float(np.linalg.norm(puck - np.array(final["goal"][0]))), abs=1e-6)

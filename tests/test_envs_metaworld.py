@@ -77,6 +77,17 @@ def test_inner_env_spaces_and_checker():
     assert distance == pytest.approx(info["obj_to_target"]) and np.all(obs[-3:] == 0.0)
 
 
+def test_push_object_position_is_where_obj_to_target_is_measured_from():
+    """Push's ``obj_to_target`` is the puck-goal distance; the puck is the observation's first object too."""
+    env = MetaWorldML1Env("push-v3")
+    env.reset(seed=0)
+    obs, _, _, _, info = env.step(np.zeros(4, dtype=np.float32))
+    np.testing.assert_allclose(env.object_position, obs[4:7], atol=1e-6)  # MetaWorld's obs: hand, gripper, object
+    distance = np.linalg.norm(env.object_position - env.goal_position)
+    assert distance == pytest.approx(info["obj_to_target"])
+    assert np.linalg.norm(env.hand_position - env.object_position) > 0.05  # the hand starts away from the puck
+
+
 def test_ml1_task_name_validation():
     with pytest.raises(ValueError, match="reach-v3") as excinfo:
         gym.make("TrMRL-ML1-v0")

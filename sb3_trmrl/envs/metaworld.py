@@ -169,6 +169,14 @@ class _MetaWorldEnv(gym.Env):
         """The gripper's tool-centre point (x, y, z), where MetaWorld measures the hand-goal distance."""
         return np.array(self._env.tcp_center, dtype=np.float64)
 
+    @property
+    def object_position(self) -> np.ndarray:
+        """
+        The task's (first) object (x, y, z): the puck Push moves to the goal, where Push and PickPlace measure
+        ``info["obj_to_target"]`` from; Reach has a puck too, which plays no part in its task.
+        """
+        return np.array(self._env._get_pos_objects()[:3], dtype=np.float64)
+
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         if seed is not None:  # MetaWorld's reset ignores its seed argument
