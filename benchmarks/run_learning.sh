@@ -152,3 +152,13 @@ $PY -m sb3_trmrl evaluate benchmarks/runs_push_fresh/trmrl/TrMRL-ML1-Push-v0_0/c
 cp benchmarks/runs_push_fresh/trmrl/TrMRL-ML1-Push-v0_0/meta_test.json benchmarks/results/ml1_push_fresh.checkpoint_800k.json
 $PY -m sb3_trmrl evaluate benchmarks/runs_push_fresh/trmrl/TrMRL-ML1-Push-v0_0/checkpoints/rl_model_800000_steps.zip TrMRL-ML1-Push-v0 --protocol paper_metaworld --output benchmarks/results/ml1_push_fresh.checkpoint_800k_paper_metaworld.json
 $PY -m sb3_trmrl plot benchmarks/runs_push_fresh/trmrl/TrMRL-ML1-Push-v0_0
+# session 15: the same run resumed from 800k (rerunning the learning.py line above), stopped after its 1.5 M
+# checkpoint (93-130 env steps/s here), which was meta-tested; where the puck ends up, at 800k and 1.5 M:
+R=benchmarks/runs_push_fresh/trmrl/TrMRL-ML1-Push-v0_0
+$PY -m sb3_trmrl evaluate $R/checkpoints/rl_model_1500000_steps.zip TrMRL-ML1-Push-v0 --features --output $R/meta_test.json
+cp $R/meta_test.json benchmarks/results/ml1_push_fresh.checkpoint_1500k.json
+$PY -m sb3_trmrl evaluate $R/checkpoints/rl_model_1500000_steps.zip TrMRL-ML1-Push-v0 --protocol paper_metaworld --output benchmarks/results/ml1_push_fresh.checkpoint_1500k_paper_metaworld.json
+$PY benchmarks/closest_approach.py $R --n-tasks 20 --model $R/checkpoints/rl_model_1500000_steps.zip --output benchmarks/results/ml1_push_fresh.checkpoint_1500k.closest.json
+$PY benchmarks/closest_approach.py $R --n-tasks 20 --model $R/checkpoints/rl_model_800000_steps.zip --output benchmarks/results/ml1_push_fresh.checkpoint_800k.closest.json
+$PY -m sb3_trmrl plot $R
+cp $R/plots/learning_curve.png benchmarks/results/ml1_push_fresh.learning.png
