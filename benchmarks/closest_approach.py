@@ -56,7 +56,8 @@ def closest_approach(
     for _, _, dones, infos, active in task_rollout(model, vec_env, seed):
         for k in np.flatnonzero(active):
             distance = float(infos[k]["obj_to_target"])
-            first[k] = distance if np.isnan(first[k]) else first[k]
+            if np.isnan(first[k]):
+                first[k] = distance
             closest[k] = min(closest[k], distance)
             success[k] |= bool(infos[k].get("success", 0.0) >= 1.0)
             if not dones[k]:  # once done, DummyVecEnv has reset the env: keep the state of the step before
@@ -110,6 +111,7 @@ def main() -> None:
             "median_final_hand_to_object_m": float(np.median(result["final_hand_to_object_m"])),
             "success_rate": float(np.mean(result["success"])),
             "final_hand_std_m": np.std(result["final_hand"], axis=0).tolist(),
+            "final_object_std_m": np.std(result["final_object"], axis=0).tolist(),
             "goal_std_m": goals.std(axis=0).tolist(),
             "median_goal_to_mean_goal_m": float(np.median(np.linalg.norm(goals - goals.mean(axis=0), axis=1))),
         }
@@ -121,7 +123,8 @@ def main() -> None:
             f"{summary['median_final_m']:.3f} m (hand to object "
             f"{summary['median_final_hand_to_object_m']:.3f} m), goals to their mean "
             f"{summary['median_goal_to_mean_goal_m']:.3f} m; std per axis of the final hand "
-            f"{np.round(summary['final_hand_std_m'], 3)} m, of the goals {np.round(summary['goal_std_m'], 3)} m"
+            f"{np.round(summary['final_hand_std_m'], 3)} m, of the final object "
+            f"{np.round(summary['final_object_std_m'], 3)} m, of the goals {np.round(summary['goal_std_m'], 3)} m"
         )
     Path(args.output).write_text(json.dumps(report, indent=2))
 

@@ -160,5 +160,6 @@ cp $R/meta_test.json benchmarks/results/ml1_push_fresh.checkpoint_1500k.json
 $PY -m sb3_trmrl evaluate $R/checkpoints/rl_model_1500000_steps.zip TrMRL-ML1-Push-v0 --protocol paper_metaworld --output benchmarks/results/ml1_push_fresh.checkpoint_1500k_paper_metaworld.json
 $PY benchmarks/closest_approach.py $R --n-tasks 20 --model $R/checkpoints/rl_model_1500000_steps.zip --output benchmarks/results/ml1_push_fresh.checkpoint_1500k.closest.json
 $PY benchmarks/closest_approach.py $R --n-tasks 20 --model $R/checkpoints/rl_model_800000_steps.zip --output benchmarks/results/ml1_push_fresh.checkpoint_800k.closest.json
+$PY benchmarks/closest_approach.py $R --n-tasks 1 --model $R/checkpoints/rl_model_1500000_steps.zip --output benchmarks/results/ml1_push_fresh.checkpoint_1500k.closest_1task.json
 $PY -m sb3_trmrl plot $R
 cp $R/plots/learning_curve.png benchmarks/results/ml1_push_fresh.learning.png
