@@ -9,6 +9,7 @@ import sys
 import zipfile
 from pathlib import Path
 from types import ModuleType, SimpleNamespace
+from typing import Any
 
 import numpy as np
 import pytest
@@ -297,7 +298,7 @@ def compare() -> ModuleType:
     return _script("compare_variants")
 
 
-def _report(trmrl_returns: list[list[float]], budget: int = 2_000_000, **extra: object) -> dict[str, object]:
+def _report(trmrl_returns: list[list[float]], budget: int = 2_000_000, **extra: Any) -> dict[str, Any]:
     methods = {
         "trmrl": {"seeds": list(range(len(trmrl_returns))), "meta_test_returns": trmrl_returns},
         "mlp": {"seeds": [0], "meta_test_returns": [[-200.0, -210.0]], "ood_returns": [[-500.0, -510.0]]},
@@ -332,19 +333,22 @@ def test_compare_variants_refuses_incomparable_reports(compare: ModuleType) -> N
         compare.variant_rows([("base", base)], "rl2")
 
 
+TINY_PPO: dict[str, Any] = {"n_envs": 1, "n_steps": 40, "batch_size": 40, "n_epochs": 1}
+"""One 40-step rollout and one update: the smallest run ``train`` finishes, for the scripts that read a run folder."""
+
+
 @pytest.fixture(scope="module")
 def tiny_cheetah_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A finished (40-step) TrMRL-HalfCheetahVel-v0 run folder, for the scripts that read one."""
     from sb3_trmrl.training import train
 
-    tiny = {"n_envs": 1, "n_steps": 40, "batch_size": 40, "n_epochs": 1}
     _, run = train(
         "TrMRL-HalfCheetahVel-v0",
         n_timesteps=40,
         log_folder=tmp_path_factory.mktemp("runs"),
         progress_bar=False,
         verbose=0,
-        overrides=tiny,
+        overrides=TINY_PPO,
     )
     return Path(run.folder)
 
@@ -567,7 +571,7 @@ def test_closest_approach_measures_the_model_it_is_given(tmp_path: Path) -> None
 
     from sb3_trmrl.training import train
 
-    tiny = {"n_envs": 1, "n_steps": 40, "batch_size": 40, "n_epochs": 1, "env_kwargs": {"episode_length": 40}}
+    tiny = {**TINY_PPO, "env_kwargs": {"episode_length": 40}}
     _, run = train(
         "TrMRL-ML1-Push-v0", n_timesteps=40, log_folder=tmp_path, progress_bar=False, verbose=0, save_freq=40, overrides=tiny
     )

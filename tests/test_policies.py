@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -20,7 +21,7 @@ from sb3_trmrl.torch_layers import CurrentTokenExtractor, TrMRLExtractor
 
 ENV_ID = "TrMRL-PointGoal-v0"
 SMALL = {"preset": "cpu", "d_model": 16, "n_heads": 2, "n_layers": 2, "dim_feedforward": 32}
-TINY_PPO = {"n_steps": 32, "batch_size": 16, "n_epochs": 1}
+TINY_PPO: dict[str, Any] = {"n_steps": 32, "batch_size": 16, "n_epochs": 1}
 
 
 def _model(seed: int = 0, **policy_kwargs) -> PPO:
