@@ -163,3 +163,10 @@ $PY benchmarks/closest_approach.py $R --n-tasks 20 --model $R/checkpoints/rl_mod
 $PY benchmarks/closest_approach.py $R --n-tasks 1 --model $R/checkpoints/rl_model_1500000_steps.zip --output benchmarks/results/ml1_push_fresh.checkpoint_1500k.closest_1task.json
 $PY -m sb3_trmrl plot $R
 cp $R/plots/learning_curve.png benchmarks/results/ml1_push_fresh.learning.png
+# session 16: resumed from 1.6 M (the learning.py line above) to 2 M (1.6-2 M in 3977 s, ~100 steps/s); it then
+# evaluated the final model (ml1_push_fresh.json, its plots). Where the puck ends up at 2 M:
+$PY benchmarks/closest_approach.py $R --n-tasks 20 --output benchmarks/results/ml1_push_fresh.closest.json
+$PY benchmarks/closest_approach.py $R --n-tasks 1 --output benchmarks/results/ml1_push_fresh.closest_1task.json
+# the memoryless MLP on the same fresh goals, the yardstick (236 steps/s here, ~2.4 h; started in session 16 and
+# stopped before 2 M: rerunning resumes it, then writes both methods into ml1_push_fresh.json):
+$PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 n_transitions:20 --runs trmrl:0 mlp:0 --runs-folder benchmarks/runs_push_fresh --output benchmarks/results/ml1_push_fresh.json
