@@ -280,10 +280,29 @@ def plot_run(folder: str | os.PathLike) -> list[Path]:
     return written
 
 
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
 def task_scalar(per_task: list[dict[str, Any]]) -> tuple[str, list[float]]:
-    """A scalar per task for colouring: its first numeric description entry, else its index."""
-    first = per_task[0]["task"]
-    for key, value in first.items():
-        if isinstance(value, int | float) and not isinstance(value, bool) and key != "task_index":
-            return key, [float(task["task"][key]) for task in per_task]
-    return "task index", [float(k) for k in range(len(per_task))]
+    """
+    A scalar per task for colouring, with its label: the first numeric entry of the task descriptions (a goal
+    velocity, a direction); else, from the first entry that is a numeric list of one length in every task
+    (MetaWorld's ``rand_vec``: on Reach, Push and PickPlace entries 0-2 are the object's start, 3-5 the goal),
+    the component that varies most across the tasks, labelled e.g. ``"rand_vec[3]"``; else the task's index.
+
+    :param per_task: the per-task records of a meta-evaluation (each with its ``"task"`` description)
+    :return: the label and one value per task
+    """
+    tasks = [record["task"] for record in per_task]
+    for key, value in tasks[0].items():
+        if _is_number(value) and key != "task_index":
+            return key, [float(task[key]) for task in tasks]
+    for key, value in tasks[0].items():
+        lists = [task.get(key) for task in tasks]
+        if all(isinstance(v, list) and v and len(v) == len(value) and all(map(_is_number, v)) for v in lists):
+            vectors = np.asarray(lists, dtype=np.float64)
+            component = int(np.argmax(vectors.std(axis=0)))
+            if vectors[:, component].std() > 0:
+                return f"{key}[{component}]", vectors[:, component].tolist()
+    return "task index", [float(k) for k in range(len(tasks))]

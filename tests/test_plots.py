@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from sb3_trmrl.plots import format_env_steps, meta_eval_title
+import numpy as np
+
+from sb3_trmrl.plots import format_env_steps, meta_eval_title, task_scalar
 
 
 def _run(folder: Path, *splits: str) -> Path:
@@ -34,3 +36,18 @@ def test_format_env_steps() -> None:
         "1.25M",
         "20M",
     ]
+
+
+def test_task_scalar_colours_by_what_varies() -> None:
+    velocity = [{"task": {"task_index": k, "velocity": 0.5 * k}} for k in range(3)]
+    assert task_scalar(velocity) == ("velocity", [0.0, 0.5, 1.0])
+    # MetaWorld: no numeric entry but rand_vec; its most varying component (here the goal x, entry 3) colours
+    metaworld = [{"task": {"task_index": None, "rand_vec": [0.0, 0.6, 0.02, 0.1 * k, 0.8, 0.01 * k]}} for k in range(3)]
+    label, values = task_scalar(metaworld)
+    assert label == "rand_vec[3]"
+    assert np.allclose(values, [0.0, 0.1, 0.2])
+    constant = [{"task": {"task_index": None, "rand_vec": [0.0, 0.6]}} for _ in range(3)]
+    assert task_scalar(constant) == ("task index", [0.0, 1.0, 2.0])
+    # ML45: rand_vec lengths differ between task classes, so no component is shared: the index colours
+    ragged = [{"task": {"rand_vec": [0.1 * k] * (k + 1)}} for k in range(3)]
+    assert task_scalar(ragged) == ("task index", [0.0, 1.0, 2.0])
