@@ -167,6 +167,8 @@ cp $R/plots/learning_curve.png benchmarks/results/ml1_push_fresh.learning.png
 # evaluated the final model (ml1_push_fresh.json, its plots). Where the puck ends up at 2 M:
 $PY benchmarks/closest_approach.py $R --n-tasks 20 --output benchmarks/results/ml1_push_fresh.closest.json
 $PY benchmarks/closest_approach.py $R --n-tasks 1 --output benchmarks/results/ml1_push_fresh.closest_1task.json
-# the memoryless MLP on the same fresh goals, the yardstick (236 steps/s here, ~2.4 h; started in session 16 and
-# stopped before 2 M: rerunning resumes it, then writes both methods into ml1_push_fresh.json):
+# the memoryless MLP on the same fresh goals, the yardstick (started in session 16, stopped at 800k and 1 M, finished in
+# session 17: 9031 s of training at 209-263 steps/s; the line writes both methods into ml1_push_fresh.json), then
+# where its puck ends up:
 $PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 n_transitions:20 --runs trmrl:0 mlp:0 --runs-folder benchmarks/runs_push_fresh --output benchmarks/results/ml1_push_fresh.json
+$PY benchmarks/closest_approach.py benchmarks/runs_push_fresh/mlp/TrMRL-ML1-Push-v0_0 --n-tasks 20 --output benchmarks/results/ml1_push_fresh.mlp.closest.json
