@@ -281,6 +281,7 @@ def plot_run(folder: str | os.PathLike) -> list[Path]:
 
 
 def _is_number(value: Any) -> bool:
+    """Whether ``value`` is an int or float of a task description (a bool is not)."""
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
