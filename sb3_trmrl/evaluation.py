@@ -478,7 +478,8 @@ class MetaEvalCallback(BaseCallback):
 
     :param env_id: the ``TrMRL-*`` id to evaluate on
     :param eval_freq: evaluate every ``eval_freq`` calls (each call is one step of every training env, as in
-        SB3's ``EvalCallback``)
+        SB3's ``EvalCallback``), counted from step 0 of the model, not of this ``learn`` call: a run resumed from a
+        checkpoint keeps its schedule (SB3's ``EvalCallback`` restarts it)
     :param n_tasks: tasks of ``split`` per evaluation (small keeps it cheap)
     :param n_episodes: sequential episodes per task
     :param split: task split
@@ -527,7 +528,8 @@ class MetaEvalCallback(BaseCallback):
         return self.best_rank[0]
 
     def _on_step(self) -> bool:
-        if self.n_calls % self.eval_freq == 0:
+        # the model's step count in calls: ``n_calls`` on a fresh run, the same schedule on a resumed one
+        if (self.num_timesteps // self.training_env.num_envs) % self.eval_freq == 0:
             self.evaluate()
         return True
 

@@ -184,6 +184,18 @@ def test_callback_logs_and_keeps_best(tmp_path):
     assert resumed.best_rank == max(meta_eval_rank(r) for r in records)
 
 
+def test_callback_keeps_its_schedule_across_a_resume(tmp_path):
+    model = PPO(
+        "TrMRLPolicy", make_vec_env(ENV_ID, n_envs=2, seed=0), n_steps=40, batch_size=40, n_epochs=1, policy_kwargs=SMALL
+    )
+    log = str(tmp_path / "log.jsonl")
+    model.learn(160, callback=MetaEvalCallback(ENV_ID, eval_freq=60, n_tasks=1, n_episodes=1, log_path=log))
+    # a second learn call goes on from step 160, as a resumed run does: evaluations stay at multiples of 120 steps
+    resumed = MetaEvalCallback(ENV_ID, eval_freq=60, n_tasks=1, n_episodes=1, log_path=log)
+    model.learn(160, callback=resumed, reset_num_timesteps=False)
+    assert [json.loads(line)["timesteps"] for line in open(log)] == [120, 240]
+
+
 def test_callback_breaks_success_ties_by_return(model, tmp_path, monkeypatch):
     """Equal success (MetaWorld saturates): the higher mean return is kept; an equal rank keeps the first."""
     import sb3_trmrl.evaluation as evaluation
