@@ -15,6 +15,7 @@ from sb3_trmrl.evaluation import META_EVAL_LOG, read_meta_eval_log
 
 __all__ = [
     "format_env_steps",
+    "meta_eval_curve",
     "plot_adaptation",
     "plot_learning_curve",
     "plot_online_reward",
@@ -136,7 +137,7 @@ def plot_learning_curve(
         folders = [Path(run) for run, name in zip(runs, labels, strict=True) if name == label]
         for axis, curves in (
             (train_axis, [_read_progress(f) for f in folders]),
-            (test_axis, [_meta_curve(f) for f in folders]),
+            (test_axis, [meta_eval_curve(f) for f in folders]),
         ):
             curves = [(x, y) for x, y in curves if len(x)]
             if not curves:
@@ -158,9 +159,19 @@ def plot_learning_curve(
     plt.close(figure)
 
 
-def _meta_curve(folder: Path) -> tuple[np.ndarray, np.ndarray]:
-    records = read_meta_eval_log(folder / META_EVAL_LOG)
-    return np.array([r["timesteps"] for r in records]), np.array([np.mean(r["returns_per_episode"]) for r in records])
+def meta_eval_curve(folder: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+    """
+    A run's meta-evaluation curve from its ``meta_eval.jsonl``, one point per step in step order: of a step
+    evaluated twice (a run stopped after an evaluation but before its next checkpoint, then resumed from that
+    checkpoint) the later record wins, as in the training curve, since the earlier one's model was not carried on.
+
+    :param folder: a run folder
+    :return: (timesteps, mean return over the trial's episodes)
+    """
+    records = read_meta_eval_log(Path(folder) / META_EVAL_LOG)
+    points = {int(r["timesteps"]): float(np.mean(r["returns_per_episode"])) for r in records}
+    steps = np.array(sorted(points))
+    return steps, np.array([points[s] for s in steps])
 
 
 def plot_adaptation(results: dict[str, dict[str, Any]], output: str | os.PathLike) -> None:

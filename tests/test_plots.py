@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sb3_trmrl.plots import format_env_steps, meta_eval_title, task_scalar
+from sb3_trmrl.plots import format_env_steps, meta_eval_curve, meta_eval_title, task_scalar
 
 
 def _run(folder: Path, *splits: str) -> Path:
@@ -24,6 +24,15 @@ def test_meta_eval_title_names_the_split(tmp_path: Path) -> None:
     assert meta_eval_title([validated]) == "Validation (training-distribution tasks)"
     assert meta_eval_title([held_out, validated]) == "Meta-evaluation (held-out or training-distribution tasks)"
     assert meta_eval_title([tmp_path / "no_log"]) == "Meta-test (held-out tasks)"
+
+
+def test_meta_eval_curve_keeps_the_resumed_evaluations(tmp_path: Path) -> None:
+    # evaluated at 100-300, stopped before a checkpoint at 300, resumed from the 100-step checkpoint: 200 and 300 again
+    records = [(100, 1.0), (200, 2.0), (300, 3.0), (200, 5.0), (300, 6.0), (400, 7.0)]
+    lines = [json.dumps({"timesteps": steps, "returns_per_episode": [value, value]}) for steps, value in records]
+    (tmp_path / "meta_eval.jsonl").write_text("".join(line + "\n" for line in lines))
+    steps, returns = meta_eval_curve(tmp_path)
+    assert steps.tolist() == [100, 200, 300, 400] and returns.tolist() == [1.0, 5.0, 6.0, 7.0]
 
 
 def test_format_env_steps() -> None:
