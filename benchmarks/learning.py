@@ -20,6 +20,10 @@ So does a variant of the hyper-parameters (``--params``, replacing the config en
       --params "policy_kwargs:dict(preset='cpu', init_std=0.5, value_function='shared')" \\
       --runs-folder benchmarks/runs_shared_vf --output benchmarks/results/halfcheetahvel_shared_vf.json
 
+A time limit (``--max-time 2.5h``, for a session or a batch job) stops training at the first checkpoint after it;
+the command then writes no results and exits with status 75 (``EX_TEMPFAIL``: run it again to resume), e.g.
+``until python benchmarks/learning.py ... --max-time 3h; [ $? -ne 75 ]; do :; done`` in a job script.
+
 Checkpoint selection without the held-out tasks (``--validation-tasks N``): the runs meta-evaluate every
 ``budget / 20`` steps on N training-distribution tasks (``MetaEvalCallback`` on the train split, which keeps
 ``best/``), and the report gets a second row per method, ``<method>_best``: that ``best/`` model under the same
@@ -38,6 +42,7 @@ import hashlib
 import json
 import platform
 import sys
+import time
 import warnings
 import zipfile
 from pathlib import Path
@@ -49,7 +54,7 @@ import yaml
 
 import sb3_trmrl
 from sb3_trmrl import ENV_IDS
-from sb3_trmrl.cli import key_values
+from sb3_trmrl.cli import duration, key_values
 from sb3_trmrl.evaluation import (
     META_EVAL_LOG,
     META_TEST_PROTOCOLS,
@@ -505,6 +510,68 @@ def summarize(methods: dict[str, Any]) -> dict[str, dict[str, float]]:
     return summary
 
 
+#: the exit status of a command stopped by ``--max-time`` (sysexits.h's ``EX_TEMPFAIL``: try again)
+TIME_LIMIT_STATUS = 75
+
+
+def _train_runs(
+    args: argparse.Namespace,
+    runs: list[tuple[str, int]],
+    env_kwargs: dict[str, Any],
+    params: dict[str, Any],
+    validation: dict[str, Any],
+    start: float,
+) -> None:
+    """
+    Train (or resume) every listed run that has not finished, within ``--max-time`` of ``start``.
+
+    :param args: the command's arguments
+    :param runs: (method, seed) pairs
+    :param env_kwargs: ``--env-kwargs``
+    :param params: ``--params``
+    :param validation: :func:`_validation_kwargs`
+    :param start: ``time.monotonic()`` when the command started
+    :raises SystemExit: with :data:`TIME_LIMIT_STATUS` if the time limit left a run unfinished
+    """
+    root: Path = args.runs_folder
+    validation_episodes = validation.get("meta_eval_episodes", 1)
+    for method, seed in runs:
+        folder = root / method / f"{args.env_id}_{seed}"
+        if args.eval_only or _finished(folder, args.budget):
+            continue
+        left = None if args.max_time is None else args.max_time - (time.monotonic() - start)
+        if left is not None and left <= 0:
+            break
+        resume = any((folder / "checkpoints").glob("rl_model_*_steps.zip"))
+        if resume:  # before any training: a resumed run keeps the selection rule it started with
+            _check_validation(folder, args.validation_tasks, validation_episodes)
+        print(f"== {method} seed {seed}: {'resuming' if resume else 'training'} to {args.budget} steps", flush=True)
+        train(
+            args.env_id,
+            method=method,
+            seed=seed,
+            n_timesteps=args.budget,
+            log_folder=root,
+            save_freq=100_000,
+            resume=resume,
+            progress_bar=False,
+            verbose=0,
+            meta_eval_freq=max(args.budget // 20, 1),
+            **validation,
+            device="cpu",
+            overrides=_overrides(method, args.env_id, env_kwargs, params),
+            max_time_s=left,
+        )
+    unfinished = [f"{m}:{s}" for m, s in runs if not _finished(root / m / f"{args.env_id}_{s}", args.budget)]
+    if args.max_time is not None and unfinished and not args.eval_only:
+        print(
+            f"-- --max-time {args.max_time:g} s reached, {', '.join(unfinished)} not finished: no results written; "
+            "rerun the command to resume",
+            flush=True,
+        )
+        sys.exit(TIME_LIMIT_STATUS)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("env_id")
@@ -534,7 +601,15 @@ def main() -> None:
         "report the final model only)",
     )
     parser.add_argument("--validation-episodes", type=int, default=None, help="episodes per validation task (default 1)")
+    parser.add_argument(
+        "--max-time",
+        type=duration,
+        default=None,
+        help="train for at most this long in all (3600, 90m, 2.5h), stopping at a checkpoint; then write no results "
+        f"and exit with status {TIME_LIMIT_STATUS}: rerun the command to resume",
+    )
     args = parser.parse_args()
+    start = time.monotonic()
     _package_hash()  # now, before any training: the cache keys must name the code this process has imported
     ood = key_values([args.ood], strings=False) if args.ood else None
     env_kwargs, params = key_values(args.env_kwargs, strings=False), key_values(args.params)
@@ -544,29 +619,7 @@ def main() -> None:
     runs = [(method, int(seed)) for spec in args.runs for method, seeds in [spec.split(":")] for seed in seeds.split(",")]
     validation = _validation_kwargs(args.validation_tasks, args.validation_episodes)
     validation_episodes = validation.get("meta_eval_episodes", 1)
-    for method, seed in runs:
-        folder = root / method / f"{args.env_id}_{seed}"
-        if args.eval_only or _finished(folder, args.budget):
-            continue
-        resume = any((folder / "checkpoints").glob("rl_model_*_steps.zip"))
-        if resume:  # before any training: a resumed run keeps the selection rule it started with
-            _check_validation(folder, args.validation_tasks, validation_episodes)
-        print(f"== {method} seed {seed}: {'resuming' if resume else 'training'} to {args.budget} steps", flush=True)
-        train(
-            args.env_id,
-            method=method,
-            seed=seed,
-            n_timesteps=args.budget,
-            log_folder=root,
-            save_freq=100_000,
-            resume=resume,
-            progress_bar=False,
-            verbose=0,
-            meta_eval_freq=max(args.budget // 20, 1),
-            **validation,
-            device="cpu",
-            overrides=_overrides(method, args.env_id, env_kwargs, params),
-        )
+    _train_runs(args, runs, env_kwargs, params, validation, start)
 
     methods: dict[str, Any] = {}
     by_method: dict[str, list[dict[str, Any]]] = {}  # each finished run's MetaEvalResult.to_dict(), by method

@@ -146,6 +146,26 @@ def _video(args: argparse.Namespace) -> dict[str, Any]:
     return summary
 
 
+def duration(text: str) -> float:
+    """
+    A command-line duration in seconds: a number of seconds, or one with the unit ``s``, ``m`` or ``h``
+    (``3600``, ``90m``, ``2.5h``).
+
+    :param text: the argument
+    :return: seconds
+    :raises argparse.ArgumentTypeError: naming the bad value
+    """
+    units = {"s": 1.0, "m": 60.0, "h": 3600.0}
+    number, scale = (text[:-1], units[text[-1]]) if text[-1:] in units else (text, 1.0)
+    try:
+        seconds = float(number) * scale
+    except ValueError:
+        seconds = float("nan")
+    if not seconds >= 0 or seconds == float("inf"):
+        raise argparse.ArgumentTypeError(f"not a duration: {text!r} (seconds, or a number with s, m or h: 90m, 2.5h)")
+    return seconds
+
+
 def _train(args: argparse.Namespace) -> Path:
     from sb3_trmrl.training import train
 
@@ -167,6 +187,7 @@ def _train(args: argparse.Namespace) -> Path:
         meta_eval_tasks=args.eval_tasks,
         meta_eval_episodes=args.eval_episodes,
         meta_eval_split=args.eval_split,
+        max_time_s=args.max_time,
     )
     print(f"Trained in {time.perf_counter() - start:.0f} s; run folder: {run.folder}")
     return run.folder
@@ -199,6 +220,7 @@ def _main_job(args: argparse.Namespace) -> None:
         eval_tasks=5,
         eval_episodes=2,
         eval_split="test",
+        max_time=None,
     )
     folder = _train(train_args)
     eval_args = argparse.Namespace(
@@ -277,6 +299,13 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--log-folder", default="logs")
     train.add_argument("--save-freq", type=int, default=50_000, help="checkpoint every N env steps")
     train.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
+    train.add_argument(
+        "--max-time",
+        type=duration,
+        default=None,
+        help="stop at the first checkpoint after this much training (3600, 90m, 2.5h: a batch job's time limit),"
+        " without the final model; --resume goes on from it",
+    )
     train.add_argument("--eval-freq", type=int, default=0, help="meta-evaluate every N env steps (0: never)")
     train.add_argument("--eval-tasks", type=int, default=5)
     train.add_argument("--eval-episodes", type=int, default=2)

@@ -14,6 +14,7 @@ import importlib
 import os
 import re
 import shutil
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +36,7 @@ from torch import nn
 from sb3_trmrl.envs.tasks import check_choice
 from sb3_trmrl.evaluation import META_EVAL_LOG, MetaEvalCallback, check_env_id
 
-__all__ = ["ALGOS", "CONFIG_DIR", "METHODS", "Run", "load_hyperparams", "train"]
+__all__ = ["ALGOS", "CONFIG_DIR", "METHODS", "Run", "StopAfterTimeCallback", "load_hyperparams", "train"]
 
 #: the repository's zoo configs (``zoo_configs/``)
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "zoo_configs"
@@ -295,6 +296,38 @@ def _free_segment_path(folder: Path, done_steps: int) -> Path:
     return path
 
 
+class StopAfterTimeCallback(BaseCallback):
+    """
+    Stop ``learn`` at the first call that is a multiple of ``every`` once ``max_time_s`` seconds have passed since
+    training started (a batch job's time limit). With ``every`` the ``CheckpointCallback``'s ``save_freq`` and this
+    callback after it in the list, training stops right after a checkpoint, so a resume from it loses nothing.
+
+    :param max_time_s: seconds of training after which to stop (0: at the first multiple of ``every``)
+    :param every: stop only on calls that are a multiple of this (calls: steps of every env at once)
+    :param verbose: SB3 verbosity
+    """
+
+    def __init__(self, max_time_s: float, every: int, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if not max_time_s >= 0:  # also refuses NaN
+            raise ValueError(f"max_time_s must be >= 0 seconds, got {max_time_s!r}")
+        if every < 1:
+            raise ValueError(f"every must be >= 1 call, got {every!r}")
+        self.max_time_s, self.every = float(max_time_s), every
+        #: set when the time limit stopped training
+        self.stopped = False
+        self._start = 0.0
+
+    def _on_training_start(self) -> None:
+        self._start = time.monotonic()
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.every == 0 and time.monotonic() - self._start >= self.max_time_s:
+            self.stopped = True
+            return False
+        return True
+
+
 def train(
     env_id: str,
     method: str = "trmrl",
@@ -312,6 +345,7 @@ def train(
     meta_eval_tasks: int = 5,
     meta_eval_episodes: int = 2,
     meta_eval_split: str = "test",
+    max_time_s: float | None = None,
 ) -> tuple[BaseAlgorithm, Run]:
     """
     Train ``method`` on ``env_id`` from a zoo config, with checkpoints (model + VecNormalize), TensorBoard/CSV
@@ -336,10 +370,15 @@ def train(
     :param meta_eval_episodes: episodes per task in a meta-evaluation
     :param meta_eval_split: the meta-evaluation's tasks: ``"test"`` (held-out) or ``"train"`` (training-distribution
         tasks, for selecting ``best/`` without looking at the held-out tasks)
-    :return: the trained model and its run
+    :param max_time_s: stop at the first checkpoint after this many seconds of training (a batch job's time
+        limit; :class:`StopAfterTimeCallback`) without writing the final ``model.zip``: ``resume=True`` goes on
+        from that checkpoint (None: no limit)
+    :return: the trained model (at the stopping checkpoint's step if ``max_time_s`` stopped it) and its run
     """
     check_env_id(env_id)
     check_choice("method", method, tuple(METHODS))
+    # before anything is built or written: a bad limit must not cost a run folder
+    time_limit = None if max_time_s is None else StopAfterTimeCallback(max_time_s, 1)
     algo, default_conf = METHODS[method]
     base = Path(log_folder) / method / f"{env_id.split(':')[-1]}_{seed}"
     if resume:
@@ -390,10 +429,9 @@ def train(
         yaml.safe_dump(saved, file)
     model.set_logger(configure(str(run.folder), ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]))
 
+    save_calls = max(save_freq // vec_env.num_envs, 1)
     callbacks: list[BaseCallback] = [
-        CheckpointCallback(
-            max(save_freq // vec_env.num_envs, 1), str(run.folder / "checkpoints"), save_vecnormalize=True, verbose=0
-        )
+        CheckpointCallback(save_calls, str(run.folder / "checkpoints"), save_vecnormalize=True, verbose=0)
     ]
     if meta_eval_freq > 0:
         callbacks.append(
@@ -410,12 +448,22 @@ def train(
                 verbose=verbose,
             )
         )
+    if time_limit is not None:  # last: the checkpoint (and meta-evaluation) of its stopping step are written first
+        time_limit.every = save_calls
+        callbacks.append(time_limit)
     model.learn(
         max(total - model.num_timesteps, 0),
         callback=CallbackList(callbacks),
         reset_num_timesteps=checkpoint is None,
         progress_bar=progress_bar,
     )
+    if time_limit is not None and time_limit.stopped:
+        if verbose:
+            print(
+                f"max_time_s={max_time_s:g} reached: stopped after the {model.num_timesteps}-step checkpoint of "
+                f"{total} steps; resume (sb3-trmrl train --resume) goes on from it"
+            )
+        return model, run
     model.save(run.folder / "model")
     if isinstance(vec_env, VecNormalize):
         vec_env.save(str(run.folder / "vecnormalize.pkl"))

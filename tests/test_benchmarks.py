@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import argparse
 import importlib.util
 import json
 import subprocess
 import sys
+import time
 import zipfile
 from pathlib import Path
 from types import ModuleType, SimpleNamespace
@@ -540,6 +542,27 @@ def test_checkpoint_curve_validates_on_the_train_split(tiny_cheetah_run: Path, m
         rows = module.evaluate_checkpoints(tiny_cheetah_run, checkpoint, n_tasks=2, n_episodes=1, seed=0, split=split)
         assert rows[0]["steps"] == 40 and rows[0]["returns_per_episode"] == [1.0]
     assert seen == ["train", "test"]
+
+
+def test_learning_time_limit_stops_and_exits_for_a_rerun(
+    learning: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--max-time``: each run trains within what is left of it; an unfinished run means no report and status 75."""
+    given: list[float | None] = []
+    monkeypatch.setattr(learning, "train", lambda *args, max_time_s=None, **kwargs: given.append(max_time_s))
+    args = argparse.Namespace(env_id="TrMRL-PointGoal-v0", budget=800, runs_folder=tmp_path, eval_only=False)
+    args.validation_tasks, args.max_time = 0, 3600.0
+    with pytest.raises(SystemExit) as stopped:
+        learning._train_runs(args, [("trmrl", 0), ("mlp", 0)], {}, {}, {}, time.monotonic() - 600)
+    assert stopped.value.code == learning.TIME_LIMIT_STATUS == 75
+    assert len(given) == 2 and all(left is not None and 2990 < left <= 3000 for left in given)
+    given.clear()
+    with pytest.raises(SystemExit):  # the time is up before the first run: nothing starts
+        learning._train_runs(args, [("trmrl", 0)], {}, {}, {}, time.monotonic() - 3600)
+    assert given == []
+    args.max_time = None  # no limit: the caller reports what finished, as before
+    learning._train_runs(args, [("trmrl", 0)], {}, {}, {}, time.monotonic())
+    assert given == [None]
 
 
 def test_learning_reports_the_validated_pick_beside_the_final_model(tmp_path: Path) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -13,8 +14,8 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_trmrl import TRANSITIONS_KEY
-from sb3_trmrl.cli import main
-from sb3_trmrl.training import CONFIG_DIR, Run, load_hyperparams, train
+from sb3_trmrl.cli import duration, main
+from sb3_trmrl.training import CONFIG_DIR, Run, StopAfterTimeCallback, load_hyperparams, train
 
 ENV_ID = "TrMRL-PointGoal-v0"
 TINY = {
@@ -135,6 +136,40 @@ def test_train_checkpoint_and_resume(tmp_path):
     assert (run.folder / "progress_before_160.csv").exists()
     before = PPO.load(run.folder / "checkpoints" / "rl_model_160_steps.zip")
     assert before.num_timesteps == 160
+
+
+def test_time_limit_stops_after_a_checkpoint_and_resume_goes_on(tmp_path):
+    kwargs = dict(n_timesteps=320, log_folder=tmp_path, save_freq=80, progress_bar=False, verbose=0)
+    # a limit of 0 s stops at the first checkpoint: its model and stats are written, the final model is not
+    model, run = train(ENV_ID, max_time_s=0, overrides=TINY, meta_eval_freq=40, meta_eval_tasks=1, **kwargs)
+    assert model.num_timesteps == 80 and not (run.folder / "model.zip").exists()
+    assert sorted(path.name for path in (run.folder / "checkpoints").glob("*.zip")) == ["rl_model_80_steps.zip"]
+    assert [json.loads(line)["timesteps"] for line in open(run.folder / "meta_eval.jsonl")] == [40, 80]
+    resumed, _ = train(ENV_ID, resume=True, max_time_s=3600, meta_eval_freq=40, meta_eval_tasks=1, **kwargs)
+    assert resumed.num_timesteps == 320 and PPO.load(run.folder / "model.zip").num_timesteps == 320
+
+
+def test_cli_max_time(tmp_path, capsys):
+    assert [duration(text) for text in ("3600", "90m", "2.5h", "0s")] == [3600.0, 5400.0, 9000.0, 0.0]
+    for bad in ("", "-5", "2d", "inf", "nanh"):
+        with pytest.raises(argparse.ArgumentTypeError, match="not a duration"):
+            duration(bad)
+    with pytest.raises(SystemExit):
+        main(["train", ENV_ID, "--max-time", "soon"])
+    assert "argument --max-time: not a duration: 'soon'" in capsys.readouterr().err
+    args = ["train", ENV_ID, "--timesteps", "320", "--save-freq", "80", "--log-folder", str(tmp_path), "--no-progress"]
+    main([*args, "--max-time", "0", "--params", *_cli_params(TINY)])
+    assert "reached: stopped after the 80-step checkpoint of 320 steps" in capsys.readouterr().out
+    assert not (tmp_path / "trmrl" / f"{ENV_ID}_0" / "model.zip").exists()
+
+
+@pytest.mark.parametrize("max_time_s", [-1.0, float("nan")])
+def test_bad_time_limit(tmp_path, max_time_s):
+    with pytest.raises(ValueError, match="max_time_s must be >= 0 seconds"):
+        train(ENV_ID, n_timesteps=80, log_folder=tmp_path, progress_bar=False, verbose=0, max_time_s=max_time_s)
+    assert not any(tmp_path.iterdir())  # nothing built or written
+    with pytest.raises(ValueError, match="every must be >= 1"):
+        StopAfterTimeCallback(10, every=0)
 
 
 def test_resuming_twice_from_one_checkpoint_keeps_every_log_segment(tmp_path):
