@@ -36,7 +36,7 @@ from torch import nn
 from sb3_trmrl.envs.tasks import check_choice
 from sb3_trmrl.evaluation import META_EVAL_LOG, MetaEvalCallback, check_env_id
 
-__all__ = ["ALGOS", "CONFIG_DIR", "METHODS", "Run", "StopAfterTimeCallback", "load_hyperparams", "train"]
+__all__ = ["ALGOS", "CONFIG_DIR", "METHODS", "CheckpointAfterUpdateCallback", "Run", "load_hyperparams", "train"]
 
 #: the repository's zoo configs (``zoo_configs/``)
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "zoo_configs"
@@ -296,36 +296,85 @@ def _free_segment_path(folder: Path, done_steps: int) -> Path:
     return path
 
 
-class StopAfterTimeCallback(BaseCallback):
-    """
-    Stop ``learn`` at the first call that is a multiple of ``every`` once ``max_time_s`` seconds have passed since
-    training started (a batch job's time limit). With ``every`` the ``CheckpointCallback``'s ``save_freq`` and this
-    callback after it in the list, training stops right after a checkpoint, so a resume from it loses nothing.
+def _check_max_time(max_time_s: float) -> float:
+    if not max_time_s >= 0:  # also refuses NaN
+        raise ValueError(f"max_time_s must be >= 0 seconds, got {max_time_s!r}")
+    return float(max_time_s)
 
-    :param max_time_s: seconds of training after which to stop (0: at the first multiple of ``every``)
-    :param every: stop only on calls that are a multiple of this (calls: steps of every env at once)
-    :param verbose: SB3 verbosity
+
+class CheckpointAfterUpdateCallback(CheckpointCallback):
+    """
+    SB3's ``CheckpointCallback`` (the same files and names: ``{name_prefix}_{steps}_steps.zip``,
+    ``{name_prefix}_vecnormalize_{steps}_steps.pkl``), saving right after a policy update instead of within a
+    rollout. An on-policy algorithm counts a rollout's steps in ``num_timesteps`` as it collects them and updates the
+    policy on them at the rollout's end, so a checkpoint saved within a rollout (SB3's, even at its last step) holds
+    steps the policy was never updated on, and a resume from it skips them: up to ``n_steps × n_envs``, one update
+    per resume. This one saves at the first update at or past every ``save_freq`` calls (counted from the model's
+    step 0, so a resumed run keeps its schedule) and at the end of training.
+
+    With ``max_time_s`` it also stops ``learn`` at the first update past that many seconds of training (a batch job's
+    time limit), with a checkpoint there: a resume from it loses nothing but its envs' unfinished trials (a resume
+    starts new ones).
+
+    :param save_freq: checkpoint every ``save_freq`` calls (each call is one step of every env)
+    :param save_path: the checkpoint folder
+    :param max_time_s: seconds of training after which to stop (0: after the first update; None: no limit)
+    :param name_prefix: the checkpoint files' prefix
+    :param save_vecnormalize: also save the VecNormalize stats, if the model's env has them
+    :param verbose: 2 prints each checkpoint's path
     """
 
-    def __init__(self, max_time_s: float, every: int, verbose: int = 0) -> None:
-        super().__init__(verbose)
-        if not max_time_s >= 0:  # also refuses NaN
-            raise ValueError(f"max_time_s must be >= 0 seconds, got {max_time_s!r}")
-        if every < 1:
-            raise ValueError(f"every must be >= 1 call, got {every!r}")
-        self.max_time_s, self.every = float(max_time_s), every
-        #: set when the time limit stopped training
-        self.stopped = False
-        self._start = 0.0
+    def __init__(
+        self,
+        save_freq: int,
+        save_path: str | os.PathLike,
+        max_time_s: float | None = None,
+        name_prefix: str = "rl_model",
+        save_vecnormalize: bool = True,
+        verbose: int = 0,
+    ) -> None:
+        if save_freq < 1:
+            raise ValueError(f"save_freq must be >= 1 call, got {save_freq!r}")
+        super().__init__(save_freq, str(save_path), name_prefix, save_vecnormalize=save_vecnormalize, verbose=verbose)
+        self.max_time_s = None if max_time_s is None else _check_max_time(max_time_s)
+        #: the step count of the checkpoint the time limit stopped training at (None: not stopped)
+        self.stopped_at: int | None = None
+        self._start, self._saved = 0.0, 0
+
+    def _period(self) -> int:
+        """How many ``save_freq`` periods of calls the model's step count has completed."""
+        return self.model.num_timesteps // self.training_env.num_envs // self.save_freq
+
+    def _save(self) -> None:
+        self.num_timesteps = self.model.num_timesteps  # the names' step count: the model's, now
+        path = self._checkpoint_path(extension="zip")
+        self.model.save(path)
+        normalization = self.model.get_vec_normalize_env()
+        if self.save_vecnormalize and normalization is not None:
+            normalization.save(self._checkpoint_path("vecnormalize_", extension="pkl"))
+        if self.verbose >= 2:
+            print(f"Saving model checkpoint to {path}")
+        self._saved = self._period()
 
     def _on_training_start(self) -> None:
-        self._start = time.monotonic()
+        self._start, self._saved, self.stopped_at = time.monotonic(), self._period(), None
+
+    def _on_rollout_start(self) -> None:
+        if self.n_calls == 0:  # before the first rollout of this learn call: no update yet
+            return
+        time_up = self.max_time_s is not None and time.monotonic() - self._start >= self.max_time_s
+        if time_up or self._period() > self._saved:
+            self._save()
+        if time_up:
+            self.stopped_at = self.model.num_timesteps
 
     def _on_step(self) -> bool:
-        if self.n_calls % self.every == 0 and time.monotonic() - self._start >= self.max_time_s:
-            self.stopped = True
-            return False
-        return True
+        return self.stopped_at is None
+
+    def _on_training_end(self) -> None:
+        # training ran to its budget: its last update has just been made (a stopped run saved its checkpoint)
+        if self.stopped_at is None and self._period() > self._saved:
+            self._save()
 
 
 def train(
@@ -357,7 +406,8 @@ def train(
     :param seed: seed
     :param n_timesteps: total env steps (default: the config's ``n_timesteps``)
     :param log_folder: root folder of runs
-    :param save_freq: checkpoint every ``save_freq`` env steps
+    :param save_freq: checkpoint every ``save_freq`` env steps, after the policy update at or past each multiple
+        (:class:`CheckpointAfterUpdateCallback`: a resume loses no collected steps)
     :param resume: continue the latest run of ``(method, env_id, seed)`` from its latest checkpoint (model,
         optimizer, VecNormalize stats, step count; the run's saved config, plus ``overrides``); without it a
         new run goes to ``<env_id>_<seed>``, or ``<env_id>_<seed>_<k>`` when that already holds a model
@@ -370,15 +420,15 @@ def train(
     :param meta_eval_episodes: episodes per task in a meta-evaluation
     :param meta_eval_split: the meta-evaluation's tasks: ``"test"`` (held-out) or ``"train"`` (training-distribution
         tasks, for selecting ``best/`` without looking at the held-out tasks)
-    :param max_time_s: stop at the first checkpoint after this many seconds of training (a batch job's time
-        limit; :class:`StopAfterTimeCallback`) without writing the final ``model.zip``: ``resume=True`` goes on
-        from that checkpoint (None: no limit)
-    :return: the trained model (at the stopping checkpoint's step if ``max_time_s`` stopped it) and its run
+    :param max_time_s: stop after this many seconds of training (a batch job's time limit), at the next update,
+        with a checkpoint there (:class:`CheckpointAfterUpdateCallback`) and without the final ``model.zip``:
+        ``resume=True`` goes on from that checkpoint (None: no limit)
+    :return: the trained model and its run (the model as stopped, if ``max_time_s`` stopped it)
     """
     check_env_id(env_id)
     check_choice("method", method, tuple(METHODS))
-    # before anything is built or written: a bad limit must not cost a run folder
-    time_limit = None if max_time_s is None else StopAfterTimeCallback(max_time_s, 1)
+    if max_time_s is not None:  # before anything is built or written: a bad limit must not cost a run folder
+        _check_max_time(max_time_s)
     algo, default_conf = METHODS[method]
     base = Path(log_folder) / method / f"{env_id.split(':')[-1]}_{seed}"
     if resume:
@@ -429,10 +479,10 @@ def train(
         yaml.safe_dump(saved, file)
     model.set_logger(configure(str(run.folder), ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]))
 
-    save_calls = max(save_freq // vec_env.num_envs, 1)
-    callbacks: list[BaseCallback] = [
-        CheckpointCallback(save_calls, str(run.folder / "checkpoints"), save_vecnormalize=True, verbose=0)
-    ]
+    checkpoints = CheckpointAfterUpdateCallback(
+        max(save_freq // vec_env.num_envs, 1), run.folder / "checkpoints", max_time_s=max_time_s
+    )
+    callbacks: list[BaseCallback] = [checkpoints]
     if meta_eval_freq > 0:
         callbacks.append(
             MetaEvalCallback(
@@ -448,23 +498,29 @@ def train(
                 verbose=verbose,
             )
         )
-    if time_limit is not None:  # last: the checkpoint (and meta-evaluation) of its stopping step are written first
-        time_limit.every = save_calls
-        callbacks.append(time_limit)
     model.learn(
         max(total - model.num_timesteps, 0),
         callback=CallbackList(callbacks),
         reset_num_timesteps=checkpoint is None,
         progress_bar=progress_bar,
     )
-    if time_limit is not None and time_limit.stopped:
+    _finish(model, run, total, checkpoints, verbose)
+    return model, run
+
+
+def _finish(model: BaseAlgorithm, run: Run, total: int, checkpoints: CheckpointAfterUpdateCallback, verbose: int) -> None:
+    """
+    Save the final ``model.zip`` (and ``vecnormalize.pkl``) of a run that trained to its budget; for one that the
+    time limit stopped, say where it stopped instead (its checkpoint is saved).
+    """
+    if checkpoints.stopped_at is not None:
         if verbose:
             print(
-                f"max_time_s={max_time_s:g} reached: stopped after the {model.num_timesteps}-step checkpoint of "
-                f"{total} steps; resume (sb3-trmrl train --resume) goes on from it"
+                f"max_time_s={checkpoints.max_time_s:g} reached: stopped at a checkpoint after "
+                f"{checkpoints.stopped_at} of {total} steps; resume (sb3-trmrl train --resume) goes on from it"
             )
-        return model, run
+        return
     model.save(run.folder / "model")
-    if isinstance(vec_env, VecNormalize):
-        vec_env.save(str(run.folder / "vecnormalize.pkl"))
-    return model, run
+    normalization = model.get_vec_normalize_env()
+    if normalization is not None:
+        normalization.save(str(run.folder / "vecnormalize.pkl"))

@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import pytest
+import torch as th
 import yaml
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
@@ -15,7 +16,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_trmrl import TRANSITIONS_KEY
 from sb3_trmrl.cli import duration, main
-from sb3_trmrl.training import CONFIG_DIR, Run, StopAfterTimeCallback, load_hyperparams, train
+from sb3_trmrl.training import CONFIG_DIR, CheckpointAfterUpdateCallback, Run, load_hyperparams, train
 
 ENV_ID = "TrMRL-PointGoal-v0"
 TINY = {
@@ -135,18 +136,30 @@ def test_train_checkpoint_and_resume(tmp_path):
     assert stats.obs_rms[TRANSITIONS_KEY].count > checkpoint_stats.obs_rms[TRANSITIONS_KEY].count
     assert (run.folder / "progress_before_160.csv").exists()
     before = PPO.load(run.folder / "checkpoints" / "rl_model_160_steps.zip")
-    assert before.num_timesteps == 160
+    # saved after the update on steps 81-160 (SB3's CheckpointCallback saves at step 160, before it: 1 update)
+    assert before.num_timesteps == 160 and before._n_updates == 2
 
 
 def test_time_limit_stops_after_a_checkpoint_and_resume_goes_on(tmp_path):
     kwargs = dict(n_timesteps=320, log_folder=tmp_path, save_freq=80, progress_bar=False, verbose=0)
-    # a limit of 0 s stops at the first checkpoint: its model and stats are written, the final model is not
-    model, run = train(ENV_ID, max_time_s=0, overrides=TINY, meta_eval_freq=40, meta_eval_tasks=1, **kwargs)
-    assert model.num_timesteps == 80 and not (run.folder / "model.zip").exists()
-    assert sorted(path.name for path in (run.folder / "checkpoints").glob("*.zip")) == ["rl_model_80_steps.zip"]
+    # a limit of 0 s stops after the first update (one rollout: 2 envs x 40 steps), checkpointed there with its
+    # VecNormalize stats, the final model not written; the step after it (2 env steps) is thrown away
+    overrides = {**TINY, "normalize": "dict(norm_obs_keys=['transitions'])"}
+    model, run = train(ENV_ID, max_time_s=0, overrides=overrides, meta_eval_freq=40, meta_eval_tasks=1, **kwargs)
+    assert model.num_timesteps == 82 and not (run.folder / "model.zip").exists()
+    checkpoints = run.folder / "checkpoints"
+    assert sorted(path.name for path in checkpoints.iterdir()) == [
+        "rl_model_80_steps.zip",
+        "rl_model_vecnormalize_80_steps.pkl",
+    ]
+    saved = PPO.load(checkpoints / "rl_model_80_steps.zip")
+    assert saved.num_timesteps == 80 and saved._n_updates == model._n_updates == 1  # after the update, not before it
+    for name, tensor in model.policy.state_dict().items():
+        assert th.equal(saved.policy.state_dict()[name], tensor), name
     assert [json.loads(line)["timesteps"] for line in open(run.folder / "meta_eval.jsonl")] == [40, 80]
     resumed, _ = train(ENV_ID, resume=True, max_time_s=3600, meta_eval_freq=40, meta_eval_tasks=1, **kwargs)
     assert resumed.num_timesteps == 320 and PPO.load(run.folder / "model.zip").num_timesteps == 320
+    assert [json.loads(line)["timesteps"] for line in open(run.folder / "meta_eval.jsonl")] == [40 * k for k in range(1, 9)]
 
 
 def test_cli_max_time(tmp_path, capsys):
@@ -159,7 +172,7 @@ def test_cli_max_time(tmp_path, capsys):
     assert "argument --max-time: not a duration: 'soon'" in capsys.readouterr().err
     args = ["train", ENV_ID, "--timesteps", "320", "--save-freq", "80", "--log-folder", str(tmp_path), "--no-progress"]
     main([*args, "--max-time", "0", "--params", *_cli_params(TINY)])
-    assert "reached: stopped after the 80-step checkpoint of 320 steps" in capsys.readouterr().out
+    assert "max_time_s=0 reached: stopped at a checkpoint after 80 of 320 steps" in capsys.readouterr().out
     assert not (tmp_path / "trmrl" / f"{ENV_ID}_0" / "model.zip").exists()
 
 
@@ -168,8 +181,10 @@ def test_bad_time_limit(tmp_path, max_time_s):
     with pytest.raises(ValueError, match="max_time_s must be >= 0 seconds"):
         train(ENV_ID, n_timesteps=80, log_folder=tmp_path, progress_bar=False, verbose=0, max_time_s=max_time_s)
     assert not any(tmp_path.iterdir())  # nothing built or written
-    with pytest.raises(ValueError, match="every must be >= 1"):
-        StopAfterTimeCallback(10, every=0)
+    with pytest.raises(ValueError, match="max_time_s must be >= 0 seconds, got -5"):
+        CheckpointAfterUpdateCallback(40, tmp_path / "checkpoints", max_time_s=-5)
+    with pytest.raises(ValueError, match="save_freq must be >= 1 call, got 0"):
+        CheckpointAfterUpdateCallback(0, tmp_path / "checkpoints")
 
 
 def test_resuming_twice_from_one_checkpoint_keeps_every_log_segment(tmp_path):
