@@ -20,9 +20,10 @@ So does a variant of the hyper-parameters (``--params``, replacing the config en
       --params "policy_kwargs:dict(preset='cpu', init_std=0.5, value_function='shared')" \\
       --runs-folder benchmarks/runs_shared_vf --output benchmarks/results/halfcheetahvel_shared_vf.json
 
-A time limit (``--max-time 2.5h``, for a session or a batch job) stops training at the first checkpoint after it;
-the command then writes no results and exits with status 75 (``EX_TEMPFAIL``: run it again to resume), e.g.
-``until python benchmarks/learning.py ... --max-time 3h; [ $? -ne 75 ]; do :; done`` in a job script.
+A time limit (``--max-time 2.5h``, for a session or a batch job) stops training at the first policy update after
+it, with a checkpoint there; the command then writes no results and exits with status 75 (``EX_TEMPFAIL``: run it
+again to resume), e.g. ``until python benchmarks/learning.py ... --max-time 3h; [ $? -ne 75 ]; do :; done`` in a
+job script.
 
 Checkpoint selection without the held-out tasks (``--validation-tasks N``): the runs meta-evaluate every
 ``budget / 20`` steps on N training-distribution tasks (``MetaEvalCallback`` on the train split, which keeps

@@ -303,8 +303,8 @@ def _parser() -> argparse.ArgumentParser:
         "--max-time",
         type=duration,
         default=None,
-        help="stop at the first checkpoint after this much training (3600, 90m, 2.5h: a batch job's time limit),"
-        " without the final model; --resume goes on from it",
+        help="stop at the first policy update after this much training (3600, 90m, 2.5h: a batch job's time limit),"
+        " with a checkpoint there and without the final model; --resume goes on from it",
     )
     train.add_argument("--eval-freq", type=int, default=0, help="meta-evaluate every N env steps (0: never)")
     train.add_argument("--eval-tasks", type=int, default=5)

@@ -162,7 +162,7 @@ def plot_learning_curve(
 def meta_eval_curve(folder: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     """
     A run's meta-evaluation curve from its ``meta_eval.jsonl``, one point per step in step order: of a step
-    evaluated twice (a run stopped after an evaluation but before its next checkpoint, then resumed from that
+    evaluated twice (a run stopped after an evaluation but before its next checkpoint, then resumed from its last
     checkpoint) the later record wins, as in the training curve, since the earlier one's model was not carried on.
 
     :param folder: a run folder
