@@ -6,6 +6,7 @@ train phase against the bare transformer forward+backward on the same minibatche
 policy step for one env.
 
 Usage: python benchmarks/policy_throughput.py [--iterations 2] [--output benchmarks/results/throughput.json]
+       [--device cuda]   (the policies on a GPU, envs on the CPU: ``benchmarks/device_check.sh``)
 """
 
 from __future__ import annotations
@@ -64,26 +65,32 @@ class PhaseTimer(BaseCallback):
         return True
 
 
-def _make(method: str) -> OnPolicyAlgorithm:
+def _sync(device: th.device) -> None:
+    """Wait for the device's queued work, so that a wall-clock reading covers it (a no-op on the CPU)."""
+    if device.type == "cuda":
+        th.cuda.synchronize(device)
+
+
+def _make(method: str, device: str) -> OnPolicyAlgorithm:
     if method.startswith("trmrl"):
         preset = "paper_mujoco" if method == "trmrl" else "cpu"
         env = make_vec_env(ENV_ID, n_envs=N_ENVS, seed=0)
-        return PPO("TrMRLPolicy", env, seed=0, device="cpu", policy_kwargs={"preset": preset}, **SETTINGS)
+        return PPO("TrMRLPolicy", env, seed=0, device=device, policy_kwargs={"preset": preset}, **SETTINGS)
     if method == "ppo_mlp":
         env = make_vec_env(
             ENV_ID, n_envs=N_ENVS, seed=0, wrapper_class=CurrentTokenWrapper, wrapper_kwargs={"state_only": True}
         )
-        return PPO("MlpPolicy", env, seed=0, device="cpu", **SETTINGS)
+        return PPO("MlpPolicy", env, seed=0, device=device, **SETTINGS)
     env = make_vec_env(
         ENV_ID, n_envs=N_ENVS, seed=0, env_kwargs={"n_transitions": 1, "memory": "trial"}, wrapper_class=CurrentTokenWrapper
     )
     settings = RECURRENT_FAVOURABLE if method == "recurrent_ppo_favourable" else SETTINGS
-    return RecurrentPPO("MlpLstmPolicy", env, seed=0, device="cpu", policy_kwargs={"lstm_hidden_size": 256}, **settings)
+    return RecurrentPPO("MlpLstmPolicy", env, seed=0, device=device, policy_kwargs={"lstm_hidden_size": 256}, **settings)
 
 
-def measure(method: str, iterations: int) -> tuple[dict[str, Any], OnPolicyAlgorithm]:
-    """Train ``iterations + 1`` PPO iterations and time the last ``iterations`` (the first one warms up)."""
-    model = _make(method)
+def measure(method: str, iterations: int, device: str = "cpu") -> tuple[dict[str, Any], OnPolicyAlgorithm]:
+    """Train ``iterations + 1`` PPO iterations on ``device`` and time the last ``iterations`` (the first warms up)."""
+    model = _make(method, device)
     steps_per_iteration = model.n_steps * model.n_envs
     timer = PhaseTimer()
     model.learn((iterations + 1) * steps_per_iteration, callback=timer)
@@ -94,6 +101,7 @@ def measure(method: str, iterations: int) -> tuple[dict[str, Any], OnPolicyAlgor
         "train_s_per_iteration": train / iterations,
         "settings": {k: v for k, v in model.__dict__.items() if k in ("n_steps", "batch_size", "n_epochs", "n_envs")},
         "policy_parameters": sum(p.numel() for p in model.policy.parameters()),
+        "device": str(model.device),
     }
     print(method, json.dumps(result), flush=True)
     return result, model
@@ -103,11 +111,13 @@ def bare_transformer_seconds(model: PPO) -> float:
     """Forward+backward of the transformer alone over one iteration's minibatches (same buffer, same n_epochs)."""
     extractor = model.policy.features_extractor
     model.policy.set_training_mode(True)
+    _sync(model.device)
     start = time.perf_counter()
     for _ in range(model.n_epochs):
         for data in model.rollout_buffer.get(model.batch_size):
             extractor.zero_grad(set_to_none=True)
             extractor(data.observations).sum().backward()
+    _sync(model.device)
     return time.perf_counter() - start
 
 
@@ -123,9 +133,11 @@ def policy_step_latency(model: PPO, n: int = 2000) -> dict[str, Any]:
     def timed(fn: Any) -> float:
         for _ in range(100):
             fn()
+        _sync(model.device)
         start = time.perf_counter()
         for _ in range(n):
             fn()
+        _sync(model.device)
         return (time.perf_counter() - start) / n * 1e3
 
     with th.no_grad():
@@ -150,11 +162,12 @@ def main() -> None:
     parser.add_argument(
         "--methods", nargs="+", default=["trmrl", "trmrl_cpu", "ppo_mlp", "recurrent_ppo", "recurrent_ppo_favourable"]
     )
+    parser.add_argument("--device", default="cpu", help="torch device of the policies (the envs step on the CPU)")
     args = parser.parse_args()
     results: dict[str, Any] = {}
     extra: dict[str, Any] = {}
     for method in args.methods:
-        results[method], model = measure(method, args.iterations)
+        results[method], model = measure(method, args.iterations, args.device)
         if method.startswith("trmrl"):
             assert isinstance(model, PPO)
             bare = bare_transformer_seconds(model)
@@ -171,7 +184,8 @@ def main() -> None:
         "env_id": ENV_ID,
         "command": "python " + " ".join(sys.argv),
         "machine": f"{platform.machine()}, {th.get_num_threads()} torch threads, torch {th.__version__}, "
-        f"sb3_trmrl {sb3_trmrl.__version__}, python {platform.python_version()}",
+        f"sb3_trmrl {sb3_trmrl.__version__}, python {platform.python_version()}, policies on "
+        + (th.cuda.get_device_name(th.device(args.device)) if th.device(args.device).type == "cuda" else "the CPU"),
         "settings": {
             "n_envs": N_ENVS,
             **SETTINGS,
