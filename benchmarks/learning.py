@@ -536,13 +536,15 @@ def _train_runs(
     """
     root: Path = args.runs_folder
     validation_episodes = validation.get("meta_eval_episodes", 1)
+    started = False
     for method, seed in runs:
         folder = root / method / f"{args.env_id}_{seed}"
         if args.eval_only or _finished(folder, args.budget):
             continue
-        left = None if args.max_time is None else args.max_time - (time.monotonic() - start)
-        if left is not None and left <= 0:
+        left = None if args.max_time is None else max(args.max_time - (time.monotonic() - start), 0.0)
+        if left == 0 and started:  # the first run always trains (at least one update), so that reruns progress
             break
+        started = True
         resume = any((folder / "checkpoints").glob("rl_model_*_steps.zip"))
         if resume:  # before any training: a resumed run keeps the selection rule it started with
             _check_validation(folder, args.validation_tasks, validation_episodes)

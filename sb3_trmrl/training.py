@@ -310,11 +310,12 @@ class CheckpointAfterUpdateCallback(CheckpointCallback):
     policy on them at the rollout's end, so a checkpoint saved within a rollout (SB3's, even at its last step) holds
     steps the policy was never updated on, and a resume from it skips them: up to ``n_steps × n_envs``, one update
     per resume. This one saves at the first update at or past every ``save_freq`` calls (counted from the model's
-    step 0, so a resumed run keeps its schedule) and at the end of training.
+    step 0, so a resumed run keeps its schedule) and at the end of training (if it trained since the last save).
 
     With ``max_time_s`` it also stops ``learn`` at the first update past that many seconds of training (a batch job's
     time limit), with a checkpoint there: a resume from it loses nothing but its envs' unfinished trials (a resume
-    starts new ones).
+    starts new ones). It can overrun the limit by one rollout and update (with any evaluation in them), and the time
+    before ``learn`` starts (building the envs, loading a checkpoint) is not counted: leave a job a margin.
 
     :param save_freq: checkpoint every ``save_freq`` calls (each call is one step of every env)
     :param save_path: the checkpoint folder
@@ -339,7 +340,7 @@ class CheckpointAfterUpdateCallback(CheckpointCallback):
         self.max_time_s = None if max_time_s is None else _check_max_time(max_time_s)
         #: the step count of the checkpoint the time limit stopped training at (None: not stopped)
         self.stopped_at: int | None = None
-        self._start, self._saved = 0.0, 0
+        self._start, self._saved, self._saved_steps, self._first_rollout = 0.0, 0, 0, True
 
     def _period(self) -> int:
         """How many ``save_freq`` periods of calls the model's step count has completed."""
@@ -354,13 +355,15 @@ class CheckpointAfterUpdateCallback(CheckpointCallback):
             normalization.save(self._checkpoint_path("vecnormalize_", extension="pkl"))
         if self.verbose >= 2:
             print(f"Saving model checkpoint to {path}")
-        self._saved = self._period()
+        self._saved, self._saved_steps = self._period(), self.num_timesteps
 
     def _on_training_start(self) -> None:
         self._start, self._saved, self.stopped_at = time.monotonic(), self._period(), None
+        self._saved_steps, self._first_rollout = self.model.num_timesteps, True
 
     def _on_rollout_start(self) -> None:
-        if self.n_calls == 0:  # before the first rollout of this learn call: no update yet
+        if self._first_rollout:  # before the first rollout of this learn call: no update yet
+            self._first_rollout = False
             return
         time_up = self.max_time_s is not None and time.monotonic() - self._start >= self.max_time_s
         if time_up or self._period() > self._saved:
@@ -372,8 +375,9 @@ class CheckpointAfterUpdateCallback(CheckpointCallback):
         return self.stopped_at is None
 
     def _on_training_end(self) -> None:
-        # training ran to its budget: its last update has just been made (a stopped run saved its checkpoint)
-        if self.stopped_at is None and self._period() > self._saved:
+        # training ran to its budget: its last update has just been made (a stopped run saved its checkpoint); saved
+        # off the schedule too, so that a resume to a larger budget goes on from here, not from the last multiple
+        if self.stopped_at is None and self.model.num_timesteps > self._saved_steps:
             self._save()
 
 

@@ -557,9 +557,10 @@ def test_learning_time_limit_stops_and_exits_for_a_rerun(
     assert stopped.value.code == learning.TIME_LIMIT_STATUS == 75
     assert len(given) == 2 and all(left is not None and 2990 < left <= 3000 for left in given)
     given.clear()
-    with pytest.raises(SystemExit):  # the time is up before the first run: nothing starts
-        learning._train_runs(args, [("trmrl", 0)], {}, {}, {}, time.monotonic() - 3600)
-    assert given == []
+    with pytest.raises(SystemExit):  # the time is up before the first run: it still trains (one update), the next not
+        learning._train_runs(args, [("trmrl", 0), ("mlp", 0)], {}, {}, {}, time.monotonic() - 3600)
+    assert given == [0.0]
+    given.clear()
     args.max_time = None  # no limit: the caller reports what finished, as before
     learning._train_runs(args, [("trmrl", 0)], {}, {}, {}, time.monotonic())
     assert given == [None]
@@ -595,8 +596,8 @@ def test_closest_approach_measures_the_model_it_is_given(tmp_path: Path) -> None
     from sb3_trmrl.training import train
 
     tiny = {**TINY_PPO, "env_kwargs": {"episode_length": 40}}
-    _, run = train(
-        "TrMRL-ML1-Push-v0", n_timesteps=40, log_folder=tmp_path, progress_bar=False, verbose=0, save_freq=40, overrides=tiny
+    _, run = train(  # two rollouts, checkpointed after each update
+        "TrMRL-ML1-Push-v0", n_timesteps=80, log_folder=tmp_path, progress_bar=False, verbose=0, save_freq=40, overrides=tiny
     )
     folder = Path(run.folder)
     module = _script("closest_approach")
@@ -605,8 +606,8 @@ def test_closest_approach_measures_the_model_it_is_given(tmp_path: Path) -> None
     shutil.copy(folder / "model.zip", copy)
     shutil.copy(folder / "vecnormalize.pkl", folder / "checkpoints" / "rl_model_vecnormalize_999_steps.pkl")
     assert module.closest_approach(str(folder), "test", 1, model_path=str(copy)) == final
-    before_update = module.closest_approach(str(folder), "test", 1, model_path=str(copy.with_name("rl_model_40_steps.zip")))
-    assert before_update["final_hand"] != final["final_hand"]  # saved during the rollout, before PPO's update
+    earlier = module.closest_approach(str(folder), "test", 1, model_path=str(copy.with_name("rl_model_40_steps.zip")))
+    assert earlier["final_hand"] != final["final_hand"]  # the model after the first update, not the second
     assert final["closest_m"][0] <= min(final["first_m"][0], final["final_m"][0])
     hand, puck = np.array(final["final_hand"][0]), np.array(final["final_object"][0])
     assert final["final_hand_to_object_m"][0] == pytest.approx(float(np.linalg.norm(hand - puck)))

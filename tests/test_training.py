@@ -162,6 +162,22 @@ def test_time_limit_stops_after_a_checkpoint_and_resume_goes_on(tmp_path):
     assert [json.loads(line)["timesteps"] for line in open(run.folder / "meta_eval.jsonl")] == [40 * k for k in range(1, 9)]
 
 
+def test_checkpoints_off_the_schedule(tmp_path):
+    tiny = {"preset": "cpu", "n_layers": 1, "d_model": 16, "n_heads": 2}
+    model = PPO("TrMRLPolicy", make_vec_env(ENV_ID, n_envs=2), n_steps=40, batch_size=40, n_epochs=1, policy_kwargs=tiny)
+    # every 160 steps, a budget of 240: the end of training is checkpointed too, so a resume to more goes on from 240
+    model.learn(240, callback=CheckpointAfterUpdateCallback(80, tmp_path / "a"))
+    assert sorted(path.name for path in (tmp_path / "a").iterdir()) == ["rl_model_160_steps.zip", "rl_model_240_steps.zip"]
+    # one callback over two learn calls: each trains one update before its time limit stops it (and throws away the
+    # one step after it: 2 env steps)
+    limited = CheckpointAfterUpdateCallback(1000, tmp_path / "b", max_time_s=0)
+    model.learn(160, callback=limited, reset_num_timesteps=False)
+    assert limited.stopped_at == 320 and model._n_updates == 4
+    model.learn(160, callback=limited, reset_num_timesteps=False)
+    assert limited.stopped_at == 402 and model._n_updates == 5
+    assert sorted(path.name for path in (tmp_path / "b").iterdir()) == ["rl_model_320_steps.zip", "rl_model_402_steps.zip"]
+
+
 def test_cli_max_time(tmp_path, capsys):
     assert [duration(text) for text in ("3600", "90m", "2.5h", "0s")] == [3600.0, 5400.0, 9000.0, 0.0]
     for bad in ("", "-5", "2d", "inf", "nanh"):
