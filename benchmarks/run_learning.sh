@@ -173,5 +173,7 @@ $PY benchmarks/closest_approach.py $R --n-tasks 1 --output benchmarks/results/ml
 $PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 n_transitions:20 --runs trmrl:0 mlp:0 --runs-folder benchmarks/runs_push_fresh --output benchmarks/results/ml1_push_fresh.json
 $PY benchmarks/closest_approach.py benchmarks/runs_push_fresh/mlp/TrMRL-ML1-Push-v0_0 --n-tasks 20 --output benchmarks/results/ml1_push_fresh.mlp.closest.json
 # session 17: TrMRL on ML1-Reach's own 50 goals at ppo.yml's 5 M budget (the entry as shipped, never run to 5 M);
-# ~220 steps/s on this machine (~6.3 h), stopped after its 600k and 800k checkpoints: rerunning resumes it, then evaluates
-$PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 --runs-folder benchmarks/runs_reach_5m --output benchmarks/results/ml1_reach_5m.json
+# 180-260 steps/s on this machine (~6.3 h), trained in segments: stopped by hand after its 600k, 800k (session 17) and
+# 1.1 M (session 18) checkpoints, then from session 18 with --max-time (the line below, rerun until it exits 0; it
+# exits 75 while unfinished), which also checkpoints after the policy update; when finished, it evaluates
+$PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 --runs-folder benchmarks/runs_reach_5m --output benchmarks/results/ml1_reach_5m.json --max-time 2h
