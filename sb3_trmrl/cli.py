@@ -336,7 +336,9 @@ def _parser() -> argparse.ArgumentParser:
     video = commands.add_parser("video", help="a video of one trial of evaluate's meta-test (one task, its episodes)")
     _add_meta_test_arguments(video, n_episodes=2)
     video.add_argument("--task", type=int, default=0, help="which of evaluate's --n-tasks tasks (0 .. n_tasks-1)")
-    video.add_argument("--output", default=None, help=".mp4 or .gif (default: trial_<split>_task<k>of<n>.mp4 by the model)")
+    video.add_argument(
+        "--output", default=None, help=".mp4 or .gif (default: trial_<split>_task<k>of<n>[_stochastic].mp4 by the model)"
+    )
     video.add_argument("--fps", type=int, default=None, help="default: the env's render_fps")
     video.set_defaults(handler=_video)
 
