@@ -402,7 +402,7 @@ def train(
 ) -> tuple[BaseAlgorithm, Run]:
     """
     Train ``method`` on ``env_id`` from a zoo config, with checkpoints (model + VecNormalize), TensorBoard/CSV
-    logs, optional meta-evaluation on held-out tasks (:class:`MetaEvalCallback`) and resume.
+    logs, optional meta-evaluation (:class:`MetaEvalCallback`, on held-out or training-distribution tasks) and resume.
 
     :param env_id: a registered env id
     :param method: a key of :data:`METHODS` (picks the algo and config file)
