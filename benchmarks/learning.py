@@ -338,7 +338,8 @@ def _selection(folder: Path) -> dict[str, Any] | None:
         would be picked on the meta-test tasks themselves), else ``steps`` and ``score`` of the pick, the ``rule``
         it was kept by (:data:`RANK_RULE`, or :data:`FORMER_RANK_RULE` for a run trained before it), the
         validation's ``n_tasks``, ``n_episodes`` and ``seed``, its frequency ``every`` (steps between the first
-        two evaluations) and the whole validation curve (``curve``: step, score pairs in the order evaluated)
+        two evaluations) and the whole validation curve (``curve``: step, score pairs in step order, one per step,
+        the later of a step evaluated twice, as :func:`~sb3_trmrl.plots.meta_eval_curve` draws it)
     :raises SystemExit: if the evaluations are on the train split but ``best/`` is missing or holds the model of
         another step (a run killed between logging an evaluation and saving its model), or the evaluations do
         not all share one rule (tasks, episodes, seed: a run resumed with other settings)
@@ -362,7 +363,9 @@ def _selection(folder: Path) -> dict[str, Any] | None:
             f"{folder / BEST_MODEL} is the model of {saved} steps, but the best validation in {log} is at "
             f"{best['timesteps']} steps: the run was stopped between the two, and its best/ is not that pick"
         )
-    steps = [int(record["timesteps"]) for record in records]
+    # one point per step, in step order, the later record winning (a step evaluated again after a stop and resume)
+    curve = {int(record["timesteps"]): float(record["score"]) for record in records}
+    steps = sorted(curve)
     return {
         "steps": int(best["timesteps"]),
         "score": float(best["score"]),
@@ -371,7 +374,7 @@ def _selection(folder: Path) -> dict[str, Any] | None:
         "n_episodes": int(best["n_episodes"]),
         "seed": best.get("seed"),
         "every": steps[1] - steps[0] if len(steps) > 1 else steps[0],
-        "curve": [[step, float(record["score"])] for step, record in zip(steps, records, strict=True)],
+        "curve": [[step, curve[step]] for step in steps],
     }
 
 

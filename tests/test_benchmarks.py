@@ -127,6 +127,11 @@ def test_selection_reads_the_first_best_validation(learning: ModuleType, tmp_pat
     assert (selection["steps"], selection["score"]) == (200, 0.96)  # the callback keeps the first of a tie
     assert (selection["n_tasks"], selection["n_episodes"], selection["seed"], selection["every"]) == (50, 1, 0, 100)
     assert selection["curve"] == [[100, 0.5], [200, 0.96], [300, 0.96], [400, 0.9]]
+    # stopped after the 300-step evaluation, resumed from the 100-step checkpoint: 200 and 300 evaluated again
+    again = [(100, 0.5, "train"), (200, 0.6, "train"), (300, 0.7, "train"), (200, 0.8, "train"), (300, 0.65, "train")]
+    resumed_curve = learning._selection(_meta_eval_log(tmp_path / "again", again))
+    assert resumed_curve is not None and resumed_curve["steps"] == 200 and resumed_curve["every"] == 100
+    assert resumed_curve["curve"] == [[100, 0.5], [200, 0.8], [300, 0.65]]
     # equal success: the callback keeps the higher mean return (MetaEvalCallback's meta_eval_rank)
     returns = [(100, 0.5, "train", 4000.0), (200, 0.96, "train", 4635.0), (300, 0.96, "train", 4688.0)]
     tied = learning._selection(_meta_eval_log(tmp_path / "tied", returns))
