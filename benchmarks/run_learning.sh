@@ -174,6 +174,7 @@ $PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --env-kwargs "trai
 $PY benchmarks/closest_approach.py benchmarks/runs_push_fresh/mlp/TrMRL-ML1-Push-v0_0 --n-tasks 20 --output benchmarks/results/ml1_push_fresh.mlp.closest.json
 # session 17: TrMRL on ML1-Reach's own 50 goals at ppo.yml's 5 M budget (the entry as shipped, never run to 5 M);
 # 180-260 steps/s on this machine (~6.3 h), trained in segments: stopped by hand after its 600k, 800k (session 17) and
-# 1.1 M (session 18) checkpoints, then from session 18 with --max-time (the line below, rerun until it exits 0; it
-# exits 75 while unfinished), which also checkpoints after the policy update; when finished, it evaluates
+# 1.1 M and 1.3 M (session 18) checkpoints, then with --max-time (the line below, rerun until it exits 0; it exits 75
+# while unfinished), which also checkpoints after the policy update: it stopped itself at 2.52 M (session 18, ~200
+# steps/s); when finished, it evaluates
 $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 --runs-folder benchmarks/runs_reach_5m --output benchmarks/results/ml1_reach_5m.json --max-time 2h
