@@ -340,11 +340,11 @@ class CheckpointAfterUpdateCallback(CheckpointCallback):
         self.max_time_s = None if max_time_s is None else _check_max_time(max_time_s)
         #: the step count of the checkpoint the time limit stopped training at (None: not stopped)
         self.stopped_at: int | None = None
-        self._start, self._saved, self._saved_steps, self._first_rollout = 0.0, 0, 0, True
+        self._start, self._saved_steps, self._first_rollout = 0.0, 0, True
 
-    def _period(self) -> int:
-        """How many ``save_freq`` periods of calls the model's step count has completed."""
-        return self.model.num_timesteps // self.training_env.num_envs // self.save_freq
+    def _period(self, steps: int) -> int:
+        """How many ``save_freq`` periods of calls ``steps`` env steps complete."""
+        return steps // self.training_env.num_envs // self.save_freq
 
     def _save(self) -> None:
         self.num_timesteps = self.model.num_timesteps  # the names' step count: the model's, now
@@ -355,18 +355,18 @@ class CheckpointAfterUpdateCallback(CheckpointCallback):
             normalization.save(self._checkpoint_path("vecnormalize_", extension="pkl"))
         if self.verbose >= 2:
             print(f"Saving model checkpoint to {path}")
-        self._saved, self._saved_steps = self._period(), self.num_timesteps
+        self._saved_steps = self.num_timesteps
 
     def _on_training_start(self) -> None:
-        self._start, self._saved, self.stopped_at = time.monotonic(), self._period(), None
-        self._saved_steps, self._first_rollout = self.model.num_timesteps, True
+        self._start, self._saved_steps, self._first_rollout = time.monotonic(), self.model.num_timesteps, True
+        self.stopped_at = None
 
     def _on_rollout_start(self) -> None:
         if self._first_rollout:  # before the first rollout of this learn call: no update yet
             self._first_rollout = False
             return
         time_up = self.max_time_s is not None and time.monotonic() - self._start >= self.max_time_s
-        if time_up or self._period() > self._saved:
+        if time_up or self._period(self.model.num_timesteps) > self._period(self._saved_steps):
             self._save()
         if time_up:
             self.stopped_at = self.model.num_timesteps
