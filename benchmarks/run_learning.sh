@@ -176,5 +176,6 @@ $PY benchmarks/closest_approach.py benchmarks/runs_push_fresh/mlp/TrMRL-ML1-Push
 # 180-260 steps/s on this machine (~6.3 h), trained in segments: stopped by hand after its 600k, 800k (session 17) and
 # 1.1 M and 1.3 M (session 18) checkpoints, then with --max-time (the line below, rerun until it exits 0; it exits 75
 # while unfinished), which also checkpoints after the policy update: it stopped itself at 2.52 M (session 18, ~200
-# steps/s) and at 3.9 M (session 19, --max-time 7800: 165-176 steps/s, up to 14 % CPU steal); when finished, it evaluates
+# steps/s) and at 3.9 M and 4.12 M (session 19, --max-time 7800
+# then 1320: 165-176 steps/s, up to 14 % CPU steal); when finished, it evaluates
 $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 --runs-folder benchmarks/runs_reach_5m --output benchmarks/results/ml1_reach_5m.json --max-time 2h
