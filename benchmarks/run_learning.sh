@@ -177,5 +177,6 @@ $PY benchmarks/closest_approach.py benchmarks/runs_push_fresh/mlp/TrMRL-ML1-Push
 # 1.1 M and 1.3 M (session 18) checkpoints, then with --max-time (the line below, rerun until it exits 0; it exits 75
 # while unfinished), which also checkpoints after the policy update: it stopped itself at 2.52 M (session 18, ~200
 # steps/s) and at 3.9 M and 4.12 M (session 19, --max-time 7800
-# then 1320: 165-176 steps/s, up to 14 % CPU steal); when finished, it evaluates
+# then 1320: 165-176 steps/s, up to 14 % CPU steal); it finished in session 20 (--max-time 8400, 4.12 M -> 5 M
+# at ~210 steps/s, then its evaluation: under 5 min), 25866 s of training in all, and wrote ml1_reach_5m.*
 $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 --runs-folder benchmarks/runs_reach_5m --output benchmarks/results/ml1_reach_5m.json --max-time 2h

@@ -42,9 +42,9 @@ TrMRL-AntDir-v0:
   gamma: 0.92              # paper
   policy_kwargs: "dict(preset='cpu', init_std=0.5, value_function='shared', output_weights_scale=0.01)"
 
-# MetaWorld: checked on Reach at 2 M steps, where it does NOT learn yet (15 % held-out success; the oracle
-# reaches 95 % with these PPO settings): benchmarks/results/README.md. The 5 M budget below is untested on ML1's goals;
-# with train_goals='fresh' (a deviation) it gave no gain over 2 M (65 % held-out success, one seed).
+# MetaWorld: checked on Reach at 2 M and 5 M steps, where it does NOT learn (15 % held-out success at 2 M; the oracle
+# reaches 95 % with these PPO settings): benchmarks/results/README.md. The 5 M budget below gives no gain over 2 M,
+# on ML1's goals (20 % held-out success, one seed) nor with train_goals='fresh' (a deviation; 65 %, one seed).
 TrMRL-ML1-Reach-v0: &metaworld
   policy: TrMRLPolicy
   n_envs: 4
