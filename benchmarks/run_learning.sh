@@ -132,6 +132,10 @@ for m in model best/best_model; do $PY -m sb3_trmrl evaluate benchmarks/runs_rea
 $PY -m sb3_trmrl evaluate benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_2/model.zip TrMRL-ML1-Reach-v0 --n-tasks 50 --n-episodes 1 --stochastic --output benchmarks/results/ml1_reach_fresh_n20.final_50goals_stochastic_seed2.json
 # ML1-Push memoryless MLP at 2 M steps (session 12), in the same report as the oracle:
 $PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --runs oracle:0 mlp:0 --runs-folder benchmarks/runs_push --output benchmarks/results/ml1_push.json
+# session 20: TrMRL on ML1-Push's own 50 goals at the same 2 M, into its own report (to be joined with the one above by
+# merge_reports.py); ~150 steps/s here, trained in segments with --max-time (rerun until it exits 0; it exits 75 while
+# unfinished): it stopped itself at 520k (session 20, --max-time 3300)
+$PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --runs trmrl:0 --runs-folder benchmarks/runs_push --output benchmarks/results/ml1_push_trmrl.json --max-time 3300
 # session 13: ML1-Reach fresh goals, seed 4 on the id (ppo.yml, monitored on 5 held-out goals as usual). Its report,
 # like every MetaWorld report from now on, also holds the paper's MetaWorld meta-test (paper_metaworld_success:
 # 10 held-out goals, 10 exploration + 10 evaluation episodes, sampled actions); seed 3's report was re-run for it:

@@ -70,9 +70,10 @@ TrMRL-ML1-Reach-Fresh-v0:
   n_timesteps: !!float 2e6
   n_steps: 5000            # ten 500-step trials per env
 
-# Push: not shown to learn. On ML1's goals not run with TrMRL; with Reach-Fresh's three env kwargs (a deviation) at
-# 2 M steps, 60 % held-out success from one push that hardly depends on the goal, as much as a memoryless MLP on the same
-# fresh goals gets from nearly the same push (60 %; one seed each; benchmarks/results/README.md, ML1-Push).
+# Push: not shown to learn. On ML1's goals with TrMRL: no result yet (a 2 M run started); with Reach-Fresh's three
+# env kwargs (a deviation) at 2 M steps, 60 % held-out success from one push that hardly depends on the goal, as
+# much as a memoryless MLP on the same fresh goals gets from nearly the same push (60 %; one seed each;
+# benchmarks/results/README.md, ML1-Push).
 TrMRL-ML1-Push-v0:
   <<: *metaworld
 
