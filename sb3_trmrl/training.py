@@ -9,12 +9,11 @@ TensorBoard event files.
 
 from __future__ import annotations
 
-import glob
 import importlib
+import inspect
 import os
 import re
 import shutil
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,17 +25,35 @@ import yaml
 from sb3_contrib import RecurrentPPO
 from stable_baselines3 import PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from torch import nn
 
+from sb3_trmrl.callbacks import CheckpointAfterUpdateCallback, check_max_time
+from sb3_trmrl.checkpoints import (
+    Checkpoint,
+    latest_loadable_checkpoint,
+    save_model_atomically,
+    save_normalization_atomically,
+    write_atomically,
+)
 from sb3_trmrl.envs.tasks import check_choice
 from sb3_trmrl.evaluation import META_EVAL_LOG, MetaEvalCallback, check_env_id
+from sb3_trmrl.run_folders import RunFolderLock, claim_new_run_folder, numbered_run_folders
 
-__all__ = ["ALGOS", "CONFIG_DIR", "METHODS", "CheckpointAfterUpdateCallback", "Run", "load_hyperparams", "train"]
+__all__ = [
+    "ALGOS",
+    "CONFIG_DIR",
+    "METHODS",
+    "CheckpointAfterUpdateCallback",
+    "Run",
+    "evaluate_string",
+    "load_hyperparams",
+    "train",
+]
 
 #: the repository's zoo configs (``zoo_configs/``)
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "zoo_configs"
@@ -69,10 +86,22 @@ def load_hyperparams(conf_file: str | os.PathLike, env_id: str) -> dict[str, Any
     raise ValueError(f"{env_id!r} has no entry (and there is no 'default') in {conf_file}; entries: {sorted(configs)!r}")
 
 
-def _evaluate_string(value: Any) -> Any:
-    """RL-Zoo evaluates string-valued ``policy_kwargs`` / ``normalize`` / ``monitor_kwargs``; so do we, with few names."""
+def evaluate_string(value: Any) -> Any:
+    """
+    A string-valued ``policy_kwargs`` / ``normalize`` / ``monitor_kwargs`` entry, evaluated as the RL Zoo does, with
+    few names (``dict``, ``nn``, ``th``, ``tuple``, ``list``); other values are returned as they are.
+
+    >>> evaluate_string("dict(preset='cpu', init_std=0.5)")
+    {'preset': 'cpu', 'init_std': 0.5}
+
+    :param value: the entry's value
+    :raises ValueError: naming the entry's text when it does not evaluate
+    """
     if isinstance(value, str):
-        return eval(value, {"__builtins__": {}}, {"dict": dict, "nn": nn, "th": th, "tuple": tuple, "list": list})
+        try:
+            return eval(value, {"__builtins__": {}}, {"dict": dict, "nn": nn, "th": th, "tuple": tuple, "list": list})
+        except Exception as error:  # a user's text: any failure is a config mistake
+            raise ValueError(f"Cannot evaluate the config value {value!r}: {type(error).__name__}: {error}") from None
     return value
 
 
@@ -86,13 +115,22 @@ def _import_class(path: str) -> Any:
 
 
 def _schedule(value: Any) -> Any:
-    """RL-Zoo schedule syntax: ``lin_3e-4`` is a linear decay to 0, a number is a constant."""
+    """RL-Zoo schedule syntax: ``lin_3e-4`` is a linear decay to 0, a number is a constant, a callable is kept."""
+    if callable(value):
+        return value
     if isinstance(value, str):
-        kind, initial = value.split("_")
-        if kind != "lin":
-            raise ValueError(f"Unknown schedule {value!r}; use 'lin_<float>' or a number")
-        return LinearSchedule(float(initial), 0.0, 1.0)
-    return ConstantSchedule(float(value))
+        kind, _, initial = value.partition("_")
+        try:
+            start = float(initial)
+        except ValueError:
+            start = None
+        if kind != "lin" or start is None:
+            raise ValueError(f"Unknown schedule {value!r}; use 'lin_<float>' (e.g. 'lin_3e-4') or a number")
+        return LinearSchedule(start, 0.0, 1.0)
+    try:
+        return ConstantSchedule(float(value))
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"Unknown schedule {value!r}; use 'lin_<float>' (e.g. 'lin_3e-4') or a number") from error
 
 
 @dataclass
@@ -175,7 +213,7 @@ class Run:
             stats = path.with_name("vecnormalize.pkl")
         if stats.exists():
             return str(stats)
-        if _evaluate_string(self.hyperparams.get("normalize", False)):
+        if evaluate_string(self.hyperparams.get("normalize", False)):
             raise ValueError(f"The run normalises observations but {stats} is missing")
         return None
 
@@ -209,10 +247,15 @@ class Run:
             ) from error
         return get_wrapper_class(self.hyperparams)
 
-    def make_env(self, seed: int) -> VecEnv:
-        """The training VecEnv (Monitor, optional env_wrapper and VecNormalize) as the zoo would build it."""
+    def make_env(self, seed: int, append_monitors: bool = False) -> VecEnv:
+        """
+        The training VecEnv (Monitor, optional env_wrapper and VecNormalize) as the zoo would build it.
+
+        :param seed: the envs' seed
+        :param append_monitors: append to the ``monitor/*.csv`` files instead of rewriting them (a resume)
+        """
         params = self.hyperparams
-        monitor_kwargs = _evaluate_string(params.get("monitor_kwargs", {}))
+        monitor_kwargs = {**evaluate_string(params.get("monitor_kwargs", {})), "override_existing": not append_monitors}
         vec_env = make_vec_env(
             self.env_id,
             n_envs=int(params.get("n_envs", 1)),
@@ -222,7 +265,7 @@ class Run:
             monitor_dir=str(self.folder / "monitor"),
             monitor_kwargs=monitor_kwargs,
         )
-        normalize = _evaluate_string(params.get("normalize", False))
+        normalize = evaluate_string(params.get("normalize", False))
         if normalize:
             kwargs = normalize if isinstance(normalize, dict) else {}
             vec_env = VecNormalize(vec_env, gamma=float(params.get("gamma", 0.99)), **kwargs)
@@ -237,47 +280,30 @@ class Run:
             if key in kwargs:
                 raise ValueError(f"Config key {key!r} is not supported by `sb3_trmrl train`; use rl_zoo3.train for it")
         if "policy_kwargs" in kwargs:
-            kwargs["policy_kwargs"] = _evaluate_string(kwargs["policy_kwargs"])
+            kwargs["policy_kwargs"] = evaluate_string(kwargs["policy_kwargs"])
         if isinstance(kwargs.get("policy"), str) and "." in kwargs["policy"]:  # a dotted class path, as the zoo allows
             kwargs["policy"] = _import_class(kwargs["policy"])
         for key in ("learning_rate", "clip_range"):
             if key in kwargs:
                 kwargs[key] = _schedule(kwargs[key])
+        _check_algo_kwargs(ALGOS[self.algo], kwargs)
         return kwargs
 
 
-def _run_folders(base: Path) -> list[Path]:
-    """``base`` and its numbered siblings ``base_2``, ``base_3``, ... that exist, oldest first."""
-    found = [base] if base.exists() else []
-    numbered = [p for p in base.parent.glob(f"{base.name}_*") if p.name[len(base.name) + 1 :].isdigit()]
-    return found + sorted(numbered, key=lambda p: int(p.name[len(base.name) + 1 :]))
+def _check_algo_kwargs(algo_class: type[BaseAlgorithm], kwargs: dict[str, Any]) -> None:
+    """A config key that is neither the zoo's nor an argument of the algorithm: name it and the allowed ones."""
+    allowed = set(inspect.signature(algo_class.__init__).parameters) - {"self", "env", "kwargs"}
+    unknown = sorted(set(kwargs) - allowed)
+    if unknown:
+        zoo_keys = ("n_envs", "n_timesteps", "normalize", "env_kwargs", "env_wrapper", "monitor_kwargs")
+        raise ValueError(
+            f"Unknown config key(s) {unknown!r} for {algo_class.__name__}; allowed: {sorted(allowed | set(zoo_keys))!r}"
+        )
 
 
-def _has_model(folder: Path) -> bool:
-    return (folder / "model.zip").exists() or any((folder / "checkpoints").glob("*.zip"))
-
-
-def _new_run_folder(base: Path) -> Path:
-    """``base``, or the next free ``base_<k>`` when an earlier run there holds a model: nothing trained is overwritten."""
-    if not _has_model(base):
-        return base
-    k = 2
-    while _has_model(base.with_name(f"{base.name}_{k}")):
-        k += 1
-    return base.with_name(f"{base.name}_{k}")
-
-
-def _latest_checkpoint(folder: Path) -> tuple[Path, Path | None, int] | None:
-    found = []
-    for path in glob.glob(str(folder / "checkpoints" / "rl_model_*_steps.zip")):
-        match = re.search(r"rl_model_(\d+)_steps\.zip$", path)
-        if match:
-            found.append((int(match.group(1)), Path(path)))
-    if not found:
-        return None
-    steps, model_path = max(found)
-    stats = folder / "checkpoints" / f"rl_model_vecnormalize_{steps}_steps.pkl"
-    return model_path, stats if stats.exists() else None, steps
+def _holds_results(folder: Path) -> bool:
+    """Whether a run folder holds a trained model (final or checkpoint): such a folder is never reused."""
+    return (folder / "model.zip").exists() or any((folder / "checkpoints").glob("rl_model_*_steps.zip"))
 
 
 def _free_segment_path(folder: Path, done_steps: int) -> Path:
@@ -296,89 +322,151 @@ def _free_segment_path(folder: Path, done_steps: int) -> Path:
     return path
 
 
-def _check_max_time(max_time_s: float) -> float:
-    if not max_time_s >= 0:  # also refuses NaN
-        raise ValueError(f"max_time_s must be >= 0 seconds, got {max_time_s!r}")
-    return float(max_time_s)
+def _check_positive(name: str, value: int | None) -> None:
+    if value is not None and not (isinstance(value, int) and value > 0):
+        raise ValueError(f"{name} must be a positive number of env steps, got {value!r}")
 
 
-class CheckpointAfterUpdateCallback(CheckpointCallback):
-    """
-    SB3's ``CheckpointCallback`` (the same files and names: ``{name_prefix}_{steps}_steps.zip``,
-    ``{name_prefix}_vecnormalize_{steps}_steps.pkl``), saving right after a policy update instead of within a
-    rollout. An on-policy algorithm counts a rollout's steps in ``num_timesteps`` as it collects them and updates the
-    policy on them at the rollout's end, so a checkpoint saved within a rollout (SB3's, even at its last step) holds
-    steps the policy was never updated on, and a resume from it skips them: up to ``n_steps × n_envs``, one update
-    per resume. This one saves at the first update at or past every ``save_freq`` calls (counted from the model's
-    step 0, so a resumed run keeps its schedule) and at the end of training (if it trained since the last save).
+@dataclass
+class _Start:
+    """Where a run starts: its folder (claimed), its settings, its budget and the checkpoint it resumes from."""
 
-    With ``max_time_s`` it also stops ``learn`` at the first update past that many seconds of training (a batch job's
-    time limit), with a checkpoint there: a resume from it loses nothing but its envs' unfinished trials (a resume
-    starts new ones). It can overrun the limit by one rollout and update (with any evaluation in them), and the time
-    before ``learn`` starts (building the envs, loading a checkpoint) is not counted: leave a job a margin.
+    run: Run
+    lock: RunFolderLock
+    total: int
+    checkpoint: Checkpoint | None
 
-    :param save_freq: checkpoint every ``save_freq`` calls (each call is one step of every env)
-    :param save_path: the checkpoint folder
-    :param max_time_s: seconds of training after which to stop (0: after the first update; None: no limit)
-    :param name_prefix: the checkpoint files' prefix
-    :param save_vecnormalize: also save the VecNormalize stats, if the model's env has them
-    :param verbose: 2 prints each checkpoint's path
-    """
 
-    def __init__(
-        self,
-        save_freq: int,
-        save_path: str | os.PathLike,
-        max_time_s: float | None = None,
-        name_prefix: str = "rl_model",
-        save_vecnormalize: bool = True,
-        verbose: int = 0,
-    ) -> None:
-        if save_freq < 1:
-            raise ValueError(f"save_freq must be >= 1 call, got {save_freq!r}")
-        super().__init__(save_freq, str(save_path), name_prefix, save_vecnormalize=save_vecnormalize, verbose=verbose)
-        self.max_time_s = None if max_time_s is None else _check_max_time(max_time_s)
-        #: the step count of the checkpoint the time limit stopped training at (None: not stopped)
-        self.stopped_at: int | None = None
-        self._start, self._saved_steps, self._first_rollout = 0.0, 0, True
+def _resumed_run(
+    base: Path, env_id: str, method: str, seed: int, overrides: dict[str, Any], n_timesteps: int | None
+) -> _Start:
+    """The latest run folder of ``base``, claimed, with its saved settings and budget and its newest loadable checkpoint."""
+    folder = (numbered_run_folders(base) or [base])[-1]
+    if not (folder / "config.yml").exists():
+        raise ValueError(f"--resume: no run to resume in {folder} (no config.yml)")
+    lock = RunFolderLock(folder).acquire()
+    try:
+        saved = Run.from_folder(folder)
+        hyperparams = {**saved.hyperparams, **overrides}  # the saved settings, not this call's config file
+        normalizes = bool(evaluate_string(hyperparams.get("normalize", False)))
+        checkpoint = latest_loadable_checkpoint(folder / "checkpoints", normalizes)
+        if checkpoint is None:
+            raise ValueError(f"--resume: no checkpoint that loads in {folder / 'checkpoints'}")
+        if checkpoint.stats_path is not None and not normalizes:
+            raise ValueError(f"{checkpoint.stats_path} holds VecNormalize stats but the run's config has no 'normalize'")
+        with open(folder / "config.yml") as file:
+            saved_total = yaml.safe_load(file).get("n_timesteps")
+        total = n_timesteps if n_timesteps is not None else int(saved_total or float(hyperparams.get("n_timesteps", 1e6)))
+        return _Start(Run(env_id, method, saved.algo, hyperparams, seed, folder), lock, total, checkpoint)
+    except BaseException:
+        lock.release()
+        raise
 
-    def _period(self, steps: int) -> int:
-        """How many ``save_freq`` periods of calls ``steps`` env steps complete."""
-        return steps // self.training_env.num_envs // self.save_freq
 
-    def _save(self) -> None:
-        self.num_timesteps = self.model.num_timesteps  # the names' step count: the model's, now
-        path = self._checkpoint_path(extension="zip")
-        self.model.save(path)
-        normalization = self.model.get_vec_normalize_env()
-        if self.save_vecnormalize and normalization is not None:
-            normalization.save(self._checkpoint_path("vecnormalize_", extension="pkl"))
-        if self.verbose >= 2:
-            print(f"Saving model checkpoint to {path}")
-        self._saved_steps = self.num_timesteps
+def _new_run(
+    base: Path, env_id: str, method: str, algo: str, seed: int, hyperparams: dict[str, Any], n_timesteps: int | None
+) -> _Start:
+    """A new run folder (``base`` or the next free ``base_<k>``), claimed, with its stale logs removed."""
+    lock = claim_new_run_folder(base, _holds_results)
+    folder = lock.folder
+    # an earlier attempt here saved no model: its logs (and best/ model) are stale; the lock says nobody uses them
+    for stale in [folder / META_EVAL_LOG, *folder.glob("progress*.csv")]:
+        stale.unlink(missing_ok=True)
+    shutil.rmtree(folder / "best", ignore_errors=True)
+    shutil.rmtree(folder / "monitor", ignore_errors=True)
+    total = n_timesteps if n_timesteps is not None else int(float(hyperparams.get("n_timesteps", 1e6)))
+    return _Start(Run(env_id, method, algo, hyperparams, seed, folder), lock, total, None)
 
-    def _on_training_start(self) -> None:
-        self._start, self._saved_steps, self._first_rollout = time.monotonic(), self.model.num_timesteps, True
-        self.stopped_at = None
 
-    def _on_rollout_start(self) -> None:
-        if self._first_rollout:  # before the first rollout of this learn call: no update yet
-            self._first_rollout = False
-            return
-        time_up = self.max_time_s is not None and time.monotonic() - self._start >= self.max_time_s
-        if time_up or self._period(self.model.num_timesteps) > self._period(self._saved_steps):
-            self._save()
-        if time_up:
-            self.stopped_at = self.model.num_timesteps
+def _start_run(
+    env_id: str,
+    method: str,
+    conf_file: str | os.PathLike | None,
+    seed: int,
+    n_timesteps: int | None,
+    log_folder: str | os.PathLike,
+    resume: bool,
+    overrides: dict[str, Any],
+) -> _Start:
+    """Step 1 of :func:`train`: the run folder (new or resumed, claimed atomically), its settings and its budget."""
+    algo, default_conf = METHODS[method]
+    base = Path(log_folder) / method / f"{env_id.split(':')[-1]}_{seed}"
+    if resume:
+        start = _resumed_run(base, env_id, method, seed, overrides, n_timesteps)
+    else:
+        hyperparams = {**load_hyperparams(conf_file or CONFIG_DIR / default_conf, env_id), **overrides}
+        start = _new_run(base, env_id, method, algo, seed, hyperparams, n_timesteps)
+    if not isinstance(start.run.hyperparams.get("env_kwargs") or {}, dict):
+        start.lock.release()
+        raise ValueError(
+            f"env_kwargs must be a dict, got {start.run.hyperparams['env_kwargs']!r}; on the command line write a dict"
+            " literal, e.g. --params \"env_kwargs:{'train_goals': 'fresh'}\""
+        )
+    return start
 
-    def _on_step(self) -> bool:
-        return self.stopped_at is None
 
-    def _on_training_end(self) -> None:
-        # training ran to its budget: its last update has just been made (a stopped run saved its checkpoint); saved
-        # off the schedule too, so that a resume to a larger budget goes on from here, not from the last multiple
-        if self.stopped_at is None and self.model.num_timesteps > self._saved_steps:
-            self._save()
+def _build_model(start: _Start, device: str, verbose: int) -> BaseAlgorithm:
+    """Step 2 of :func:`train`: the envs and the model, fresh or loaded from the checkpoint."""
+    run, checkpoint = start.run, start.checkpoint
+    done_steps = 0 if checkpoint is None else checkpoint.steps
+    # fresh env seeds after a resume, not a replay of the first tasks; monitor files are appended to
+    vec_env = run.make_env(run.seed + done_steps, append_monitors=checkpoint is not None)
+    if checkpoint is None:
+        return ALGOS[run.algo](env=vec_env, seed=run.seed, device=device, verbose=verbose, **run.algo_kwargs())
+    if checkpoint.stats_path is not None and isinstance(vec_env, VecNormalize):
+        vec_env = VecNormalize.load(str(checkpoint.stats_path), vec_env.venv)
+    return ALGOS[run.algo].load(checkpoint.model_path, env=vec_env, device=device, verbose=verbose)
+
+
+def _write_config_and_logger(model: BaseAlgorithm, start: _Start, verbose: int, extra: dict[str, Any] | None) -> None:
+    """Step 3 of :func:`train`: ``config.yml`` (everything needed to resume or evaluate) and the CSV/TensorBoard logger."""
+    run = start.run
+    if start.checkpoint is not None and (run.folder / "progress.csv").exists():  # SB3's CSV writer truncates
+        os.replace(run.folder / "progress.csv", _free_segment_path(run.folder, start.checkpoint.steps))
+    saved = {
+        "env_id": run.env_id,
+        "method": run.method,
+        "algo": run.algo,
+        "seed": run.seed,
+        "n_timesteps": start.total,
+        "hyperparams": run.hyperparams,
+        **(extra or {}),
+    }
+    if start.checkpoint is not None:  # what the run was started with (a study trial, say) stays on record
+        with open(run.folder / "config.yml") as file:
+            saved = {**yaml.safe_load(file), **saved}
+    write_atomically(run.folder / "config.yml", lambda file: file.write(yaml.safe_dump(saved).encode()))
+    model.set_logger(configure(str(run.folder), ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]))
+
+
+def _make_callbacks(
+    start: _Start,
+    n_envs: int,
+    save_freq: int,
+    max_time_s: float | None,
+    meta_eval: dict[str, Any],
+    verbose: int,
+) -> tuple[CheckpointAfterUpdateCallback, list[BaseCallback]]:
+    """Step 4 of :func:`train`: the checkpoints (and time limit) and the optional meta-evaluation."""
+    run = start.run
+    checkpoints = CheckpointAfterUpdateCallback(max(save_freq // n_envs, 1), run.folder / "checkpoints", max_time_s=max_time_s)
+    callbacks: list[BaseCallback] = [checkpoints]
+    if meta_eval["freq"] > 0:
+        callbacks.append(
+            MetaEvalCallback(
+                run.env_id,
+                eval_freq=max(meta_eval["freq"] // n_envs, 1),
+                n_tasks=meta_eval["tasks"],
+                n_episodes=meta_eval["episodes"],
+                split=meta_eval["split"],
+                env_kwargs=run.hyperparams.get("env_kwargs"),
+                wrapper_class=run.wrapper_class(),
+                best_model_save_path=str(run.folder / "best"),
+                log_path=str(run.folder / META_EVAL_LOG),
+                verbose=verbose,
+            )
+        )
+    return checkpoints, callbacks
 
 
 def train(
@@ -399,22 +487,26 @@ def train(
     meta_eval_episodes: int = 2,
     meta_eval_split: str = "test",
     max_time_s: float | None = None,
+    extra_config: dict[str, Any] | None = None,
 ) -> tuple[BaseAlgorithm, Run]:
     """
-    Train ``method`` on ``env_id`` from a zoo config, with checkpoints (model + VecNormalize), TensorBoard/CSV
-    logs, optional meta-evaluation (:class:`MetaEvalCallback`, on held-out or training-distribution tasks) and resume.
+    Train ``method`` on ``env_id`` from a zoo config, with crash-safe checkpoints (model + VecNormalize),
+    TensorBoard/CSV logs, optional meta-evaluation (:class:`MetaEvalCallback`, on held-out or training-distribution
+    tasks) and resume. It runs in four steps, as the RL Zoo's ``ExperimentManager``: the run folder (claimed
+    atomically, new or resumed), the model, ``config.yml`` and the logger, the callbacks.
 
     :param env_id: a registered env id
     :param method: a key of :data:`METHODS` (picks the algo and config file)
     :param conf_file: a zoo yaml file instead of the method's
     :param seed: seed
-    :param n_timesteps: total env steps (default: the config's ``n_timesteps``)
+    :param n_timesteps: total env steps (default: the config's ``n_timesteps``; on resume, the run's own budget)
     :param log_folder: root folder of runs
     :param save_freq: checkpoint every ``save_freq`` env steps, after the policy update at or past each multiple
         (:class:`CheckpointAfterUpdateCallback`: a resume loses no collected steps)
-    :param resume: continue the latest run of ``(method, env_id, seed)`` from its latest checkpoint (model,
-        optimizer, VecNormalize stats, step count; the run's saved config, plus ``overrides``); without it a
-        new run goes to ``<env_id>_<seed>``, or ``<env_id>_<seed>_<k>`` when that already holds a model
+    :param resume: continue the latest run of ``(method, env_id, seed)`` from its newest checkpoint that loads (model,
+        optimizer, VecNormalize stats, step count; the run's saved config and budget, plus ``overrides``); without it
+        a new run goes to ``<env_id>_<seed>``, or the next ``<env_id>_<seed>_<k>`` that holds no model and that no live
+        process uses (:func:`sb3_trmrl.run_folders.claim_new_run_folder`)
     :param progress_bar: show SB3's progress bar
     :param device: torch device
     :param verbose: SB3 verbosity
@@ -427,95 +519,47 @@ def train(
     :param max_time_s: stop after this many seconds of training (a batch job's time limit), at the next update,
         with a checkpoint there (:class:`CheckpointAfterUpdateCallback`) and without the final ``model.zip``:
         ``resume=True`` goes on from that checkpoint (None: no limit)
+    :param extra_config: more entries for ``config.yml`` (e.g. the study trial the hyper-parameters come from)
     :return: the trained model and its run (the model as stopped, if ``max_time_s`` stopped it)
+    :raises ValueError: on a bad argument or config, before anything is written
+    :raises BlockingIOError: when ``resume`` finds the run folder in use by a live process
     """
     check_env_id(env_id)
     check_choice("method", method, tuple(METHODS))
+    check_choice("meta_eval_split", meta_eval_split, ("train", "test"))
+    _check_positive("n_timesteps", n_timesteps)
+    _check_positive("save_freq", save_freq)
     if max_time_s is not None:  # before anything is built or written: a bad limit must not cost a run folder
-        _check_max_time(max_time_s)
-    algo, default_conf = METHODS[method]
-    base = Path(log_folder) / method / f"{env_id.split(':')[-1]}_{seed}"
-    if resume:
-        folder = (_run_folders(base) or [base])[-1]
-        checkpoint = _latest_checkpoint(folder)
-        if checkpoint is None:
-            raise ValueError(f"--resume: no checkpoint in {folder / 'checkpoints'}")
-        # The saved settings, not this call's config file: a resumed run builds the same env and model.
-        hyperparams = {**Run.from_folder(folder).hyperparams, **(overrides or {})}
-    else:
-        folder, checkpoint = _new_run_folder(base), None
-        hyperparams = {**load_hyperparams(conf_file or CONFIG_DIR / default_conf, env_id), **(overrides or {})}
-    if not isinstance(hyperparams.get("env_kwargs") or {}, dict):
-        raise ValueError(
-            f"env_kwargs must be a dict, got {hyperparams['env_kwargs']!r}; on the command line write a dict literal,"
-            " e.g. --params \"env_kwargs:{'train_goals': 'fresh'}\""
-        )
-    total = int(n_timesteps if n_timesteps is not None else float(hyperparams.get("n_timesteps", 1e6)))
-    run = Run(env_id, method, algo, hyperparams, seed, folder)
-    run.folder.mkdir(parents=True, exist_ok=True)
-    if checkpoint is None:  # a fresh run: logs (and a best/ model) of an earlier attempt that saved no model are stale
-        for stale in [run.folder / META_EVAL_LOG, *run.folder.glob("progress*.csv")]:
-            stale.unlink(missing_ok=True)
-        shutil.rmtree(run.folder / "best", ignore_errors=True)
-    if checkpoint is not None and checkpoint[1] is not None and not hyperparams.get("normalize"):
-        raise ValueError(f"{checkpoint[1]} holds VecNormalize stats but the run's config has no 'normalize'")
-
-    done_steps = 0 if checkpoint is None else checkpoint[2]
-    vec_env = run.make_env(seed + done_steps)  # fresh env seeds after a resume, not a replay of the first tasks
-    if checkpoint is None:
-        model = ALGOS[algo](env=vec_env, seed=seed, device=device, verbose=verbose, **run.algo_kwargs())
-    else:
-        model_path, stats_path, _ = checkpoint
-        if stats_path is not None and isinstance(vec_env, VecNormalize):
-            vec_env = VecNormalize.load(str(stats_path), vec_env.venv)
-        model = ALGOS[algo].load(model_path, env=vec_env, device=device, verbose=verbose)
-    if done_steps and (run.folder / "progress.csv").exists():  # SB3's CSV writer truncates: keep the earlier segment
-        os.replace(run.folder / "progress.csv", _free_segment_path(run.folder, done_steps))
-    with open(run.folder / "config.yml", "w") as file:  # written once the run is known to start
-        saved = {
-            "env_id": env_id,
-            "method": method,
-            "algo": algo,
-            "seed": seed,
-            "n_timesteps": total,
-            "hyperparams": hyperparams,
+        check_max_time(max_time_s)
+    start = _start_run(env_id, method, conf_file, seed, n_timesteps, log_folder, resume, overrides or {})
+    try:
+        start.run.algo_kwargs()  # the config's mistakes, before the envs are built
+        model = _build_model(start, device, verbose)
+        _write_config_and_logger(model, start, verbose, extra_config)
+        meta_eval = {
+            "freq": meta_eval_freq,
+            "tasks": meta_eval_tasks,
+            "episodes": meta_eval_episodes,
+            "split": meta_eval_split,
         }
-        yaml.safe_dump(saved, file)
-    model.set_logger(configure(str(run.folder), ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]))
-
-    checkpoints = CheckpointAfterUpdateCallback(
-        max(save_freq // vec_env.num_envs, 1), run.folder / "checkpoints", max_time_s=max_time_s
-    )
-    callbacks: list[BaseCallback] = [checkpoints]
-    if meta_eval_freq > 0:
-        callbacks.append(
-            MetaEvalCallback(
-                env_id,
-                eval_freq=max(meta_eval_freq // vec_env.num_envs, 1),
-                n_tasks=meta_eval_tasks,
-                n_episodes=meta_eval_episodes,
-                split=meta_eval_split,
-                env_kwargs=hyperparams.get("env_kwargs"),
-                wrapper_class=run.wrapper_class(),
-                best_model_save_path=str(run.folder / "best"),
-                log_path=str(run.folder / META_EVAL_LOG),
-                verbose=verbose,
-            )
+        checkpoints, callbacks = _make_callbacks(start, model.n_envs, save_freq, max_time_s, meta_eval, verbose)
+        model.learn(
+            max(start.total - model.num_timesteps, 0),
+            callback=CallbackList(callbacks),
+            reset_num_timesteps=start.checkpoint is None,
+            progress_bar=progress_bar,
         )
-    model.learn(
-        max(total - model.num_timesteps, 0),
-        callback=CallbackList(callbacks),
-        reset_num_timesteps=checkpoint is None,
-        progress_bar=progress_bar,
-    )
-    _finish(model, run, total, checkpoints, verbose)
-    return model, run
+        _finish(model, start.run, start.total, checkpoints, verbose)
+    finally:
+        start.lock.release()
+    return model, start.run
 
 
 def _finish(model: BaseAlgorithm, run: Run, total: int, checkpoints: CheckpointAfterUpdateCallback, verbose: int) -> None:
     """
-    Save the final ``model.zip`` (and ``vecnormalize.pkl``) of a run that trained to its budget; for one that the
-    time limit stopped, say where it stopped instead (its checkpoint is saved).
+    Save the final ``model.zip`` (and ``vecnormalize.pkl``) of a run that trained to its budget, each visible only
+    once complete (stats first); for one that the time limit stopped, say where it stopped instead (its checkpoint
+    is saved).
     """
     if checkpoints.stopped_at is not None:
         if verbose:
@@ -524,7 +568,7 @@ def _finish(model: BaseAlgorithm, run: Run, total: int, checkpoints: CheckpointA
                 f"{checkpoints.stopped_at} of {total} steps; resume (sb3-trmrl train --resume) goes on from it"
             )
         return
-    model.save(run.folder / "model")
     normalization = model.get_vec_normalize_env()
     if normalization is not None:
-        normalization.save(str(run.folder / "vecnormalize.pkl"))
+        save_normalization_atomically(normalization, run.folder / "vecnormalize.pkl")
+    save_model_atomically(model, run.folder / "model.zip")

@@ -6,6 +6,7 @@ import argparse
 import json
 import subprocess
 import sys
+import time
 
 import pytest
 import torch as th
@@ -253,7 +254,7 @@ def test_evaluate_best_model_uses_its_stats(tmp_path):
     assert run.meta_test_kwargs(best, normalization="other.pkl")["normalization"] == "other.pkl"  # given stats win
     # the CLI: a model whose own stats are gone evaluates with --vecnormalize, and fails without it
     evaluate = ["evaluate", str(best), ENV_ID, "--n-tasks", "1", "--n-episodes", "1", "--output", str(tmp_path / "e.json")]
-    with pytest.raises(ValueError, match=r"best_model_vecnormalize\.pkl is missing"):
+    with pytest.raises(SystemExit, match=r"best_model_vecnormalize\.pkl is missing"):
         main(evaluate)
     main([*evaluate, "--vecnormalize", str(run.folder / "vecnormalize.pkl")])
     assert json.loads((tmp_path / "e.json").read_text())["n_tasks"] == 1
@@ -287,7 +288,7 @@ def test_fresh_run_drops_an_earlier_attempts_logs_and_best(tmp_path):
 
 
 def test_resume_without_checkpoint(tmp_path):
-    with pytest.raises(ValueError, match="no checkpoint"):
+    with pytest.raises(ValueError, match="no run to resume"):
         train(ENV_ID, n_timesteps=80, log_folder=tmp_path, resume=True, progress_bar=False, verbose=0, overrides=TINY)
 
 
@@ -397,3 +398,96 @@ def test_baseline_methods_train_and_evaluate(tmp_path, method, policy_kwargs):
     # The video reads the run folder too (the observation wrapper; RL²'s LSTM state through the trial).
     main(["video", str(folder / "model.zip"), ENV_ID, "--n-episodes", "2", "--output", str(tmp_path / "trial.gif")])
     assert (tmp_path / "trial.gif").stat().st_size > 0
+
+
+def _train_tiny(tmp_path, **kwargs):
+    options = {"log_folder": tmp_path, "save_freq": 80, "progress_bar": False, "verbose": 0, **kwargs}
+    return train(ENV_ID, **options)
+
+
+def test_resume_keeps_the_runs_budget_and_appends_monitors(tmp_path):
+    _, run = _train_tiny(tmp_path, n_timesteps=240, max_time_s=0, overrides=TINY)  # stopped at its first checkpoint
+    monitor = sorted((run.folder / "monitor").glob("*.csv"))
+    before = [path.read_text() for path in monitor]
+    model, _ = _train_tiny(tmp_path, resume=True)  # no budget given: the run's own 240, not the yaml's 200k
+    assert model.num_timesteps == 240
+    assert yaml.safe_load((run.folder / "config.yml").read_text())["n_timesteps"] == 240
+    after = [path.read_text() for path in sorted((run.folder / "monitor").glob("*.csv"))]
+    assert all(new.startswith(old) and len(new) > len(old) for old, new in zip(before, after, strict=True))
+
+
+@pytest.mark.parametrize(("name", "value"), [("n_timesteps", -5), ("n_timesteps", 0), ("save_freq", 0), ("save_freq", -1)])
+def test_non_positive_budgets_are_refused(tmp_path, name, value):
+    with pytest.raises(ValueError, match=rf"{name} must be a positive number of env steps, got {value}"):
+        _train_tiny(tmp_path, **{"n_timesteps": 80, name: value})
+    assert not any(tmp_path.iterdir())
+
+
+def test_resume_skips_a_broken_checkpoint(tmp_path):
+    _, run = _train_tiny(tmp_path, n_timesteps=160, overrides=TINY)
+    newest = run.folder / "checkpoints" / "rl_model_160_steps.zip"
+    newest.write_bytes(newest.read_bytes()[:1000])  # as a kill during an in-place save would leave it
+    with pytest.warns(UserWarning, match=r"Skipping checkpoint .*rl_model_160_steps\.zip"):
+        model, _ = _train_tiny(tmp_path, n_timesteps=240, resume=True)
+    assert model.num_timesteps == 240
+
+
+def test_resume_refuses_a_folder_in_use(tmp_path):
+    from sb3_trmrl.run_folders import RunFolderLock
+
+    _, run = _train_tiny(tmp_path, n_timesteps=80, max_time_s=0, overrides=TINY)
+    with RunFolderLock(run.folder), pytest.raises(BlockingIOError, match="in use by a live process"):
+        _train_tiny(tmp_path, resume=True)
+    with RunFolderLock(run.folder):  # a new run while the first folder is live goes to _2
+        _, second = _train_tiny(tmp_path, n_timesteps=80, overrides=TINY)
+    assert second.folder.name == f"{ENV_ID}_0_2"
+
+
+def test_kill_at_a_checkpoint_then_resume(tmp_path):
+    """kill -9 the moment a checkpoint file appears: the checkpoint is whole and --resume goes on from it."""
+    command = [
+        sys.executable, "-m", "sb3_trmrl", "train", ENV_ID, "--timesteps", "4000", "--save-freq", "80",
+        "--log-folder", str(tmp_path), "--no-progress", "--verbose", "0", "--params", *_cli_params(TINY),
+    ]  # fmt: skip
+    process = subprocess.Popen(command)
+    checkpoints = tmp_path / "trmrl" / f"{ENV_ID}_0" / "checkpoints"
+    deadline = time.monotonic() + 120
+    while not list(checkpoints.glob("rl_model_*_steps.zip")) and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.01)
+    process.kill()
+    process.wait()
+    assert list(checkpoints.glob("rl_model_*_steps.zip")), "no checkpoint appeared"
+    main(["train", ENV_ID, "--resume", "--timesteps", "400", "--log-folder", str(tmp_path), "--no-progress", "--verbose", "0"])
+    assert PPO.load(checkpoints.parent / "model.zip").num_timesteps == 400
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        (["n_step:100"], "Unknown config key(s) ['n_step'] for PPO; allowed:"),
+        (["learning_rate:'lin-3e-4'"], "Unknown schedule 'lin-3e-4'; use 'lin_<float>'"),
+        (["policy_kwargs:dict(preset='big')"], "Unknown preset 'big'"),
+    ],
+)
+def test_config_mistakes_are_one_line(tmp_path, params, message):
+    command = [sys.executable, "-m", "sb3_trmrl", "train", ENV_ID, "--timesteps", "80", "--log-folder", str(tmp_path)]
+    result = subprocess.run([*command, "--params", *params], capture_output=True, text=True)
+    assert result.returncode != 0 and "Traceback" not in result.stderr
+    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+def test_unknown_env_id_suggests_the_closest(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_trmrl", "train", "TrMRL-HalfCheetah-v0"], capture_output=True, text=True
+    )
+    assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert "did you mean 'TrMRL-HalfCheetahVel-v0'" in result.stderr
+
+
+def test_yaml_without_the_id_is_one_line(tmp_path):
+    conf = tmp_path / "other.yml"
+    conf.write_text("TrMRL-AntDir-v0:\n  policy: TrMRLPolicy\n")
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_trmrl", "train", ENV_ID, "--conf-file", str(conf)], capture_output=True, text=True
+    )
+    assert "Traceback" not in result.stderr and "has no entry" in result.stderr and "TrMRL-AntDir-v0" in result.stderr
