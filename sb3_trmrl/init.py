@@ -1,7 +1,7 @@
 """T-Fixup initialisation of the TrMRL transformer, in one place (and the standard one for the LayerNorm ablation).
 
-T-Fixup (Huang et al., 2020) as the official TrMRL code applies it
-(``gaussian_transformer_encoder_policy.py``, ``shared/reference/trmrl-method.md`` §2), with d = d_model and
+T-Fixup (Huang et al., 2020) as the official TrMRL code applies it (Melo 2022, Section 4.3; the official
+repository's ``src/garage/torch/policies/gaussian_transformer_encoder_policy.py``), with d = d_model and
 L = n_layers:
 
 1. Xavier-uniform on every matrix of the encoder stack (the packed 3d×d QKV, the attention output
@@ -73,14 +73,16 @@ def tfixup_init_(extractor: TrMRLExtractor) -> None:
 @th.no_grad()
 def standard_init_(extractor: TrMRLExtractor) -> None:
     """
-    PyTorch's ``nn.TransformerEncoderLayer`` initialisation (for ``tfixup=False``, the LayerNorm ablation).
-
-    Xavier-uniform on QKV with zero QKV and output biases (as ``nn.MultiheadAttention``); every other Linear
-    keeps ``nn.Linear``'s default; LayerNorms are (1, 0).
+    The official code's initialisation without T-Fixup (``tfixup=False``, the paper's Appendix D.1 ablation):
+    Xavier-uniform on every matrix of the encoder stack (the packed QKV as one 3d×d matrix, the attention output
+    projection, both FFN matrices), zero attention biases, unscaled; φ and the FFN biases keep ``nn.Linear``'s
+    default; LayerNorms are (1, 0).
 
     :param extractor: the transformer to initialise
     """
     for layer in extractor.encoder_layers:
-        nn.init.xavier_uniform_(layer.attention.qkv.weight)
-        nn.init.zeros_(layer.attention.qkv.bias)
-        nn.init.zeros_(layer.attention.out.bias)
+        attention = layer.attention
+        for linear in (attention.qkv, attention.out, layer.linear1, layer.linear2):
+            nn.init.xavier_uniform_(linear.weight)
+        nn.init.zeros_(attention.qkv.bias)
+        nn.init.zeros_(attention.out.bias)

@@ -22,6 +22,8 @@ __all__ = [
     "TFixupEncoderLayer",
     "TrMRLExtractor",
     "TransitionEmbedding",
+    "check_binary_mask",
+    "check_window",
     "current_index",
 ]
 
@@ -39,6 +41,27 @@ def check_binary_mask(mask: th.Tensor) -> None:
             f"The {MASK_KEY!r} observation must be 0/1, got values like {mask.flatten()[:5].tolist()!r}: "
             f"normalise only the transitions, VecNormalize(venv, norm_obs_keys=[{TRANSITIONS_KEY!r}])"
         )
+
+
+def check_window(observations: dict[str, th.Tensor]) -> None:
+    """
+    Raise a ``ValueError`` for a window the transformer would read wrongly: NaN or inf in the transitions, a mask
+    that is not 0/1 (:func:`check_binary_mask`), all zero (no current token) or not right-padded (a 0 before a 1).
+
+    :param observations: window batch
+    """
+    tokens, mask = observations[TRANSITIONS_KEY], observations[MASK_KEY]
+    if not bool(th.isfinite(tokens).all()):
+        rows = (~th.isfinite(tokens)).flatten(1).any(dim=1).nonzero().flatten()[:5].tolist()
+        raise ValueError(f"The {TRANSITIONS_KEY!r} observation holds NaN or inf (batch rows {rows!r})")
+    check_binary_mask(mask)
+    valid = mask.sum(dim=-1)
+    if bool((valid == 0).any()):
+        raise ValueError(f"A {MASK_KEY!r} row is all zero: every window must hold its current token (the first slot)")
+    expected = (th.arange(mask.shape[-1], device=mask.device) < valid[:, None]).to(mask.dtype)
+    if not bool((mask == expected).all()):
+        row = int((mask != expected).any(dim=-1).nonzero()[0])
+        raise ValueError(f"The {MASK_KEY!r} must be right-padded (valid slots first, then zeros), got {mask[row].tolist()!r}")
 
 
 def current_index(mask: th.Tensor) -> th.Tensor:
@@ -221,6 +244,11 @@ class TrMRLExtractor(BaseFeaturesExtractor):
         ):
             check_positive_int(name, value)
         check_choice("layer_norm", layer_norm, LAYER_NORMS)
+        if tfixup and layer_norm is not None:
+            raise ValueError(
+                f"tfixup=True with layer_norm={layer_norm!r}: T-Fixup replaces LayerNorm; use tfixup=False with"
+                " layer_norm 'pre' or 'post', or tfixup=True with layer_norm=None"
+            )
         super().__init__(observation_space, features_dim=d_model)
         self.embedding: TransitionEmbedding = TransitionEmbedding(token_dim, d_model)
         self.positions = SinusoidalPositionalEncoding(n_transitions, d_model)
@@ -248,8 +276,8 @@ class TrMRLExtractor(BaseFeaturesExtractor):
         return self.final_norm(x)
 
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
-        if not self.training:  # rollouts and predict: a normalised mask would silently misplace the readout
-            check_binary_mask(observations[MASK_KEY])
+        if not self.training:  # rollouts and predict: a bad window would silently misplace the readout
+            check_window(observations)
         # Same result as encode(...)[current index], but the last layer computes only the current token.
         x = self.positions(self.embedding(observations[TRANSITIONS_KEY]))  # (batch, n_transitions, d_model)
         for layer in self.layers[:-1]:

@@ -1,4 +1,4 @@
-"""T-Fixup weight statistics against the formulas of sb3_trmrl.init (reference §2)."""
+"""T-Fixup and standard-init weight statistics against the formulas of sb3_trmrl.init."""
 
 from __future__ import annotations
 
@@ -64,3 +64,18 @@ def test_standard_init_with_layer_norm_differs():
     assert all(isinstance(layer.norm1, th.nn.LayerNorm) for layer in extractor.layers)
     qkv = extractor.layers[0].attention.qkv.weight
     assert qkv.std().item() == pytest.approx(_xavier_bound(qkv) / math.sqrt(3), rel=0.05)
+
+
+@pytest.mark.parametrize("layer_norm", [None, "pre", "post"])
+def test_standard_init_is_xavier_on_every_matrix(layer_norm):
+    """tfixup=False: the official code's Xavier-uniform on QKV (one 3d×d matrix), output and both FFN matrices."""
+    th.manual_seed(0)
+    extractor = TrMRLExtractor(SPACE, 128, 16, 4, 512, tfixup=False, layer_norm=layer_norm)
+    for layer in extractor.layers:
+        for weight in (layer.attention.qkv.weight, layer.attention.out.weight, layer.linear1.weight, layer.linear2.weight):
+            bound = _xavier_bound(weight)
+            assert weight.abs().max().item() <= bound + 1e-7
+            assert weight.std().item() == pytest.approx(bound / math.sqrt(3), rel=0.05)
+        assert th.all(layer.attention.qkv.bias == 0) and th.all(layer.attention.out.bias == 0)
+    # d = 128: Xavier on the output projection has std √(2/256) = 0.088, not nn.Linear's default 1/√(3·128) = 0.051
+    assert extractor.layers[0].attention.out.weight.std().item() == pytest.approx(0.088, rel=0.05)

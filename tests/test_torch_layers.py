@@ -83,3 +83,88 @@ def test_normalised_mask_is_rejected_in_rollouts(extractor):
     extractor.eval()
     with pytest.raises(ValueError, match="norm_obs_keys"):
         extractor(window)
+
+
+def _reference_forward(extractor: TrMRLExtractor, window: dict[str, th.Tensor]) -> th.Tensor:
+    """
+    The TrMRL transformer written out from its definition, with the extractor's weights: φ (linear, no bias), sinusoidal
+    positions (sin on even dims, cos on odd, position 0 first), post-residual layers of causal multi-head attention and a
+    ReLU FFN, optional LayerNorms, output at the current (last valid) token. Any change to one of them breaks the match.
+    """
+    tokens, mask = window[TRANSITIONS_KEY], window[MASK_KEY]
+    batch, length, _ = tokens.shape
+    d_model = extractor.embedding.linear.weight.shape[0]
+    position = th.arange(length, dtype=th.float32)[:, None]
+    dims = th.arange(0, d_model, 2, dtype=th.float32)
+    angle = position / 10000.0 ** (dims / d_model)  # (length, d_model / 2)
+    encoding = th.zeros(length, d_model)
+    encoding[:, 0::2], encoding[:, 1::2] = th.sin(angle), th.cos(angle)
+    x = tokens @ extractor.embedding.linear.weight.T + encoding
+    causal = th.tril(th.ones(length, length, dtype=th.bool))
+    for layer in extractor.encoder_layers:
+        attention, n_heads = layer.attention, layer.attention.n_heads
+
+        def attend(h: th.Tensor, attention=attention, n_heads=n_heads) -> th.Tensor:
+            q, k, v = (h @ attention.qkv.weight.T + attention.qkv.bias).chunk(3, dim=-1)
+            q, k, v = (t.view(batch, length, n_heads, -1).transpose(1, 2) for t in (q, k, v))
+            scores = (q @ k.transpose(-1, -2)) / (d_model // n_heads) ** 0.5
+            weights = scores.masked_fill(~causal, float("-inf")).softmax(dim=-1)
+            y = (weights @ v).transpose(1, 2).reshape(batch, length, d_model)
+            return y @ attention.out.weight.T + attention.out.bias
+
+        def feedforward(h: th.Tensor, layer=layer) -> th.Tensor:
+            hidden = th.relu(h @ layer.linear1.weight.T + layer.linear1.bias)
+            return hidden @ layer.linear2.weight.T + layer.linear2.bias
+
+        if layer.layer_norm == "pre":
+            x = x + attend(layer.norm1(x))
+            x = x + feedforward(layer.norm2(x))
+        else:
+            x = layer.norm1(x + attend(x))
+            x = layer.norm2(x + feedforward(x))
+    x = extractor.final_norm(x)
+    current = mask.sum(dim=-1).long() - 1
+    return x[th.arange(batch), current]
+
+
+def test_matches_the_written_out_transformer(extractor):
+    """Fails when φ, the positions (removed, sin/cos swapped, reversed), the mask, a layer or the FFN changes."""
+    window = _window([1, 3, 6])
+    with th.no_grad():
+        th.testing.assert_close(extractor(window), _reference_forward(extractor, window), atol=1e-5, rtol=1e-4)
+        th.testing.assert_close(
+            extractor.encode(window)[[0, 1, 2], [0, 2, 5]], _reference_forward(extractor, window), atol=1e-5, rtol=1e-4
+        )
+
+
+def test_positions_matter():
+    """The same tokens at other positions give another output: the encoding is added."""
+    th.manual_seed(0)
+    model = TrMRLExtractor(SPACE, d_model=32, n_heads=4, n_layers=1, dim_feedforward=64)
+    window = _window([N])
+    same = {key: value.clone() for key, value in window.items()}
+    same[TRANSITIONS_KEY][:] = window[TRANSITIONS_KEY][:, :1]  # one token repeated: only the positions differ
+    outputs = model.encode(same)[0]
+    assert not th.allclose(outputs[0], outputs[-1], atol=1e-4)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda w: w[TRANSITIONS_KEY].__setitem__((0, 0, 0), float("nan")), "NaN or inf"),
+        (lambda w: w[TRANSITIONS_KEY].__setitem__((0, 0, 1), float("inf")), "NaN or inf"),
+        (lambda w: w[MASK_KEY].__setitem__(0, 0.0), "all zero"),
+        (lambda w: w[MASK_KEY].__setitem__((0, slice(None)), th.tensor([0.0, 0, 1, 1, 0, 0])), "right-padded"),
+    ],
+)
+def test_bad_windows_are_rejected_in_rollouts(extractor, change, message):
+    window = _window([3])
+    change(window)
+    extractor.eval()
+    with pytest.raises(ValueError, match=message):
+        extractor(window)
+
+
+def test_tfixup_with_layer_norm_is_refused():
+    with pytest.raises(ValueError, match="T-Fixup replaces LayerNorm"):
+        TrMRLExtractor(SPACE, tfixup=True, layer_norm="pre")
