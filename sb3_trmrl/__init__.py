@@ -1,6 +1,7 @@
 """sb3_trmrl: TrMRL (Melo, ICML 2022) for Stable-Baselines3. Importing it registers the ``TrMRL-*`` env ids."""
 
 import os
+import sys
 
 from sb3_trmrl.envs import ENV_IDS, make_trial_env, register_envs
 from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalCallback, MetaEvalResult, MetaTestProtocol, evaluate_meta
@@ -14,6 +15,10 @@ with open(os.path.join(os.path.dirname(__file__), "version.txt")) as file_handle
 
 register_envs()
 register_policy_alias()
+if "rl_zoo3.hyperparams_opt" in sys.modules:  # rl_zoo3.train --gym-packages sb3_trmrl: its --trial-id reads our studies
+    from sb3_trmrl.zoo import install_trmrl_converter
+
+    install_trmrl_converter()
 
 __all__ = [
     "ENV_IDS",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import runpy
 import sys
+import warnings
 from typing import TYPE_CHECKING, Any
 
 from sb3_trmrl.policies import VALUE_FUNCTIONS
@@ -12,12 +13,20 @@ from sb3_trmrl.policies import VALUE_FUNCTIONS
 if TYPE_CHECKING:
     import optuna
 
-__all__ = ["TRMRL_SEARCH_SPACE", "is_trmrl_policy", "optimize", "record_video", "sample_trmrl_params"]
+__all__ = [
+    "TRMRL_SEARCH_SPACE",
+    "convert_trmrl_params",
+    "install_trmrl_converter",
+    "is_trmrl_policy",
+    "optimize",
+    "record_video",
+    "sample_trmrl_params",
+]
 
 #: The choices :func:`sample_trmrl_params` draws from (plus log-uniform learning rate and entropy coefficient).
 TRMRL_SEARCH_SPACE: dict[str, list[Any]] = {
     "n_epochs": [5, 10, 20],
-    "minibatches": [1, 2, 4, 8, 16],  # per epoch: batch_size = n_steps * n_envs // minibatches
+    "minibatches": [1, 2, 4, 8, 16],  # per epoch: the param batch_size takes the values n_steps * n_envs // minibatches
     "clip_range": [0.1, 0.2, 0.3],
     "gamma": [0.9, 0.95, 0.99],
     "gae_lambda": [0.8, 0.9, 0.95, 0.99],
@@ -56,8 +65,8 @@ def sample_trmrl_params(trial: optuna.Trial, base: dict[str, Any], n_envs: int) 
         "value_function": trial.suggest_categorical("value_function", space["value_function"]),
         "output_weights_scale": trial.suggest_categorical("output_weights_scale", space["output_weights_scale"]),
     }
-    batch_size = max(rollout // trial.suggest_categorical("minibatches", space["minibatches"]), 1)
-    trial.set_user_attr("batch_size", batch_size)
+    batch_sizes = sorted({max(rollout // minibatches, 1) for minibatches in space["minibatches"]}, reverse=True)
+    batch_size = trial.suggest_categorical("batch_size", batch_sizes)
     return {
         "learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True),
         "ent_coef": trial.suggest_float("ent_coef", 1e-8, 1e-2, log=True),
@@ -69,6 +78,51 @@ def sample_trmrl_params(trial: optuna.Trial, base: dict[str, Any], n_envs: int) 
         "max_grad_norm": trial.suggest_categorical("max_grad_norm", space["max_grad_norm"]),
         "policy_kwargs": policy_kwargs,
     }
+
+
+def convert_trmrl_params(params: dict[str, Any]) -> dict[str, Any]:
+    """
+    The hyper-parameters of a trial of :func:`sample_trmrl_params` from its Optuna params (the zoo's
+    ``HYPERPARAMS_CONVERTER`` role, for ``--trial-id``). The returned ``policy_kwargs`` hold the sampled transformer
+    and heads only: the entry's other ``policy_kwargs`` (``tfixup``, ``layer_norm``) are for the caller to merge.
+
+    >>> convert_trmrl_params({"d_model": 32, "n_layers": 1, "ffn_multiplier": 2})["policy_kwargs"]
+    {'d_model': 32, 'n_heads': 4, 'n_layers': 1, 'dim_feedforward': 64}
+
+    :param params: the trial's params
+    :return: entries that replace the config's
+    """
+    hyperparams = dict(params)
+    d_model = hyperparams.pop("d_model")
+    policy_kwargs = {
+        "d_model": d_model,
+        "n_heads": max(d_model // 8, 1),
+        "n_layers": hyperparams.pop("n_layers"),
+        "dim_feedforward": d_model * hyperparams.pop("ffn_multiplier"),
+    }
+    for name in ("init_std", "value_function", "output_weights_scale"):
+        if name in hyperparams:
+            policy_kwargs[name] = hyperparams.pop(name)
+    return {**hyperparams, "policy_kwargs": policy_kwargs}
+
+
+def install_trmrl_converter() -> None:
+    """
+    Let the zoo's own ``--trial-id`` read studies of :func:`sample_trmrl_params`: the zoo's PPO converter is wrapped so
+    that params with ``d_model`` (ours) go to :func:`convert_trmrl_params` and all others to the zoo's. Idempotent;
+    ``import sb3_trmrl`` calls it when the zoo is already imported (``rl_zoo3.train --gym-packages sb3_trmrl``).
+    """
+    from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER
+
+    zoo_converter = HYPERPARAMS_CONVERTER["ppo"]
+    if getattr(zoo_converter, "_sb3_trmrl", False):
+        return
+
+    def converter(params: dict[str, Any]) -> dict[str, Any]:
+        return convert_trmrl_params(params) if "d_model" in params else zoo_converter(params)
+
+    converter._sb3_trmrl = True  # type: ignore[attr-defined]
+    HYPERPARAMS_CONVERTER["ppo"] = converter  # type: ignore[assignment]
 
 
 def is_trmrl_policy(policy: Any) -> bool:
@@ -102,30 +156,67 @@ def _run_zoo_module(module: str, argv: list[str]) -> None:
         sys.argv = saved
 
 
+def _pop_option(argv: list[str], name: str) -> str | None:
+    """Remove ``name VALUE`` (or ``name=VALUE``) from ``argv`` and return VALUE (None when absent)."""
+    for index, item in enumerate(argv):
+        if item == name:
+            if index + 1 >= len(argv):
+                raise SystemExit(f"{name} needs a value")
+            value = argv[index + 1]
+            del argv[index : index + 2]
+            return value
+        if item.startswith(name + "="):
+            del argv[index]
+            return item.split("=", 1)[1]
+    return None
+
+
+def _option(argv: list[str], name: str) -> str | None:
+    """The value of ``name VALUE`` in ``argv``, left in place."""
+    copy = list(argv)
+    return _pop_option(copy, name)
+
+
 def optimize(argv: list[str]) -> None:
     """
-    ``rl_zoo3.train -optimize`` with :func:`sample_trmrl_params` for every ``policy: TrMRLPolicy`` entry.
+    ``rl_zoo3.train -optimize`` with :func:`sample_trmrl_params` for every ``policy: TrMRLPolicy`` entry, on a
+    fault-tolerant study (:func:`sb3_trmrl.studies.make_storage`).
 
     ``sb3-trmrl optimize --algo ppo --env TrMRL-PointGoal-v0 --conf-file zoo_configs/ppo.yml --n-trials 20
     --storage logs/study.log --study-name trmrl`` takes the zoo's own arguments (``-optimize`` and
-    ``--gym-packages sb3_trmrl`` are added when missing). TrMRLPolicy entries are those :func:`is_trmrl_policy`
-    accepts (the alias or a dotted path). Entries with another policy (the baselines) keep
-    the zoo's own sampler. The zoo's ``-optimize`` without this launcher samples ``net_arch`` and
-    ``activation_fn`` only, replacing the entry's ``policy_kwargs`` (so the default transformer).
+    ``--gym-packages sb3_trmrl`` are added when missing) plus ``--heartbeat-interval SECONDS`` (default 60). With
+    ``--storage`` (a ``.log`` journal file, ``postgresql://…`` or ``sqlite:///…``) the workers beat every interval;
+    a killed worker's trial becomes ``FAIL`` after twice that and is re-run by the next worker, and
+    ``--max-total-trials`` counts only finished and live trials. Each trial records its worker's ``host`` and ``pid``.
+    TrMRLPolicy entries are those :func:`is_trmrl_policy` accepts (the alias or a dotted path). Entries with another
+    policy (the baselines) keep the zoo's own sampler. The zoo's ``-optimize`` without this launcher samples
+    ``net_arch`` and ``activation_fn`` only, replacing the entry's ``policy_kwargs`` (so the default transformer).
 
-    :param argv: the arguments of ``rl_zoo3.train``
+    :param argv: the arguments of ``rl_zoo3.train``, plus ``--heartbeat-interval``
     """
+    import optuna
     from rl_zoo3.exp_manager import ExperimentManager
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
 
     import sb3_trmrl  # noqa: F401  (registers the env ids and the policy alias)
+    from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, make_storage, record_worker
 
+    argv = list(argv)
+    interval_text = _pop_option(argv, "--heartbeat-interval")
+    try:
+        interval = DEFAULT_HEARTBEAT_INTERVAL if interval_text is None else int(interval_text)
+    except ValueError as error:
+        raise SystemExit(f"--heartbeat-interval: not a whole number of seconds: {interval_text!r}") from error
+    storage_text = _option(argv, "--storage")
+    storage = None if storage_text is None else make_storage(storage_text, interval)
     zoo_sampler = HYPERPARAMS_SAMPLER["ppo"]
     zoo_objective = ExperimentManager.objective
+    zoo_create_study = optuna.create_study
     current: dict[str, Any] = {}
 
     def objective(self: ExperimentManager, trial: optuna.Trial) -> float:
         current["hyperparams"] = self._hyperparams  # the entry the sampler is called for
+        record_worker(trial, getattr(self, "optimization_log_path", None))
         return zoo_objective(self, trial)
 
     def sampler(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]) -> dict[str, Any]:
@@ -134,18 +225,28 @@ def optimize(argv: list[str]) -> None:
             return zoo_sampler(trial, n_actions, n_envs, additional_args)
         return sample_trmrl_params(trial, base, n_envs)
 
-    argv = list(argv)
+    def create_study(*args: Any, **kwargs: Any) -> optuna.Study:
+        if storage is not None:
+            kwargs["storage"] = storage
+        study = zoo_create_study(*args, **kwargs)
+        with warnings.catch_warnings():  # experimental in Optuna, relied on here
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            optuna.storages.fail_stale_trials(study)  # before the zoo counts trials: a dead worker's trial is not live
+        return study
+
     if "-optimize" not in argv and "--optimize-hyperparameters" not in argv:
         argv.append("-optimize")
     if "--gym-packages" not in argv:
         argv += ["--gym-packages", "sb3_trmrl"]
     HYPERPARAMS_SAMPLER["ppo"] = sampler
     ExperimentManager.objective = objective  # type: ignore[method-assign]
+    optuna.create_study = create_study
     try:
         _run_zoo_module("rl_zoo3.train", argv)
     finally:
         HYPERPARAMS_SAMPLER["ppo"] = zoo_sampler
         ExperimentManager.objective = zoo_objective  # type: ignore[method-assign]
+        optuna.create_study = zoo_create_study
 
 
 def record_video(argv: list[str]) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -122,9 +123,9 @@ def test_optimize_launcher_samples_the_transformer(tmp_path):
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "study.log")))
     study = optuna.create_study(study_name="trmrl", storage=storage, direction="maximize")
     params = {"d_model": 32, "n_layers": 1, "ffn_multiplier": 2, "init_std": 0.2, "value_function": "shared",
-              "output_weights_scale": 0.01, "minibatches": 2, "learning_rate": 3e-4, "ent_coef": 1e-8, "n_epochs": 5,
+              "output_weights_scale": 0.01, "batch_size": 80, "learning_rate": 3e-4, "ent_coef": 1e-8, "n_epochs": 5,
               "clip_range": 0.2, "gamma": 0.95, "gae_lambda": 0.9, "max_grad_norm": 0.5}  # fmt: skip
-    assert set(params) == {*TRMRL_SEARCH_SPACE, "learning_rate", "ent_coef"}
+    assert set(params) == {*TRMRL_SEARCH_SPACE, "learning_rate", "ent_coef", "batch_size"} - {"minibatches"}
     study.enqueue_trial(params)
     conf = str(ROOT / "zoo_configs" / "ppo.yml")
     _run(
@@ -136,7 +137,8 @@ def test_optimize_launcher_samples_the_transformer(tmp_path):
     )  # fmt: skip
     trials = optuna.load_study(study_name="trmrl", storage=storage).trials
     assert len(trials) == 1 and trials[0].state == optuna.trial.TrialState.COMPLETE
-    assert trials[0].user_attrs["batch_size"] == 80  # 2 envs x 80 steps, 2 minibatches
+    assert trials[0].params["batch_size"] == 80  # 2 envs x 80 steps, 2 minibatches
+    assert trials[0].user_attrs["pid"] > 0 and trials[0].user_attrs["host"]
     model = PPO.load(tmp_path / "optim" / "trial_0" / "best_model.zip", device="cpu")
     policy = model.policy
     assert policy.transformer_kwargs["d_model"] == 32 and policy.transformer_kwargs["n_heads"] == 4
@@ -144,3 +146,29 @@ def test_optimize_launcher_samples_the_transformer(tmp_path):
     assert policy.value_function == "shared" and policy.init_std == 0.2
     assert policy.transformer_kwargs["tfixup"] is False  # the entry's other policy_kwargs are kept
     assert model.batch_size == 80 and model.gamma == 0.95 and model.n_epochs == 5
+
+
+def test_optimize_reruns_a_dead_workers_trial_within_max_total_trials(tmp_path):
+    """A trial left RUNNING by a killed worker becomes FAIL, is re-run, and does not use up --max-total-trials."""
+    optuna = pytest.importorskip("optuna")
+    from sb3_trmrl.studies import make_storage
+
+    study = optuna.create_study(study_name="trmrl", storage=make_storage(tmp_path / "study.log"), direction="maximize")
+    study.enqueue_trial(
+        {"d_model": 32, "n_layers": 1, "ffn_multiplier": 2, "init_std": 0.5, "value_function": "current_token",
+         "output_weights_scale": 1.0, "batch_size": 80, "learning_rate": 3e-4, "ent_coef": 1e-8, "n_epochs": 5,
+         "clip_range": 0.2, "gamma": 0.95, "gae_lambda": 0.9, "max_grad_norm": 0.5}
+    )  # fmt: skip
+    study.ask()  # a worker took the trial and was killed: it stays RUNNING, with no heartbeat
+    time.sleep(2.5)  # past the grace period of --heartbeat-interval 1
+    conf = str(ROOT / "zoo_configs" / "ppo.yml")
+    _run(
+        "-m", "sb3_trmrl", "optimize", "--algo", "ppo", "--env", ENV_ID, "--conf-file", conf, "-n", "160",
+        "--n-trials", "5", "--max-total-trials", "1", "--n-evaluations", "1", "--eval-episodes", "1", "--pruner", "none",
+        "--storage", "study.log", "--study-name", "trmrl", "-f", "logs", "--no-optim-plots", "--heartbeat-interval", "1",
+        "-params", "n_envs:2",
+        cwd=tmp_path,
+    )  # fmt: skip
+    trials = optuna.load_study(study_name="trmrl", storage=make_storage(tmp_path / "study.log")).trials
+    assert [t.state for t in trials] == [optuna.trial.TrialState.FAIL, optuna.trial.TrialState.COMPLETE]
+    assert trials[1].system_attrs["failed_trial"] == 0 and trials[1].params["d_model"] == 32  # its enqueued params

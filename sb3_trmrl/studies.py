@@ -1,0 +1,202 @@
+"""Fault-tolerant Optuna studies shared by many machines: storages with heartbeats, retried trials, worker records.
+
+Every study of this project (``sb3-trmrl optimize``, ``sb3-trmrl ablate``) opens its storage with
+:func:`make_storage`: a worker records a heartbeat every ``heartbeat_interval`` seconds while it runs a trial; a trial
+whose heartbeat is older than the grace period (twice the interval) belonged to a killed worker, becomes ``FAIL`` when
+the next worker starts a trial, and :func:`retry_callback` queues it again with the same parameters and user attributes
+(so a training trial knows its run folder and resumes from its last checkpoint).
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import optuna
+from optuna.storages import BaseStorage, JournalStorage, RDBStorage
+from optuna.storages._heartbeat import BaseHeartbeat
+from optuna.storages.journal import JournalFileBackend
+from optuna.trial import FrozenTrial, TrialState
+
+__all__ = [
+    "DEFAULT_HEARTBEAT_INTERVAL",
+    "MAX_RETRY",
+    "HeartbeatJournalStorage",
+    "load_trial",
+    "make_storage",
+    "rdb_url",
+    "record_worker",
+    "retry_callback",
+    "trial_summary",
+]
+
+#: seconds between a worker's heartbeats; a trial is stale after twice this
+DEFAULT_HEARTBEAT_INTERVAL = 60
+#: how often a killed worker's trial is re-run before it stays failed
+MAX_RETRY = 3
+_HEARTBEAT_ATTR = "heartbeat"
+
+
+class HeartbeatJournalStorage(JournalStorage, BaseHeartbeat):
+    """
+    Optuna's journal-file storage with heartbeats (Optuna supports them on RDB storages only): each heartbeat is the
+    trial's ``heartbeat`` system attribute (wall-clock seconds), a RUNNING trial without one counts from its start.
+
+    :param path: the journal file (one machine, or a file system that all workers share)
+    :param heartbeat_interval: seconds between heartbeats
+    :param grace_period: seconds without a heartbeat after which a RUNNING trial is stale
+    :param failed_trial_callback: called with each trial that was failed for being stale
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        heartbeat_interval: int,
+        grace_period: int,
+        failed_trial_callback: Callable[[optuna.Study, FrozenTrial], None] | None = None,
+    ) -> None:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        super().__init__(JournalFileBackend(str(path)))
+        self._heartbeat_interval, self._grace_period = heartbeat_interval, grace_period
+        self._failed_trial_callback = failed_trial_callback
+
+    def record_heartbeat(self, trial_id: int) -> None:
+        try:
+            self.set_trial_system_attr(trial_id, _HEARTBEAT_ATTR, time.time())
+        except optuna.exceptions.UpdateFinishedTrialError:
+            pass  # the trial ended between two beats
+
+    def _get_stale_trial_ids(self, study_id: int) -> list[int]:
+        now = time.time()
+        stale = []
+        for trial in self.get_all_trials(study_id, deepcopy=False, states=(TrialState.RUNNING,)):
+            beat = trial.system_attrs.get(_HEARTBEAT_ATTR)
+            if beat is None and trial.datetime_start is not None:
+                beat = trial.datetime_start.timestamp()
+            if beat is not None and now - float(beat) > self._grace_period:
+                stale.append(trial._trial_id)
+        return stale
+
+    def get_heartbeat_interval(self) -> int | None:
+        return self._heartbeat_interval
+
+    def get_heartbeat_stale_trial_callback(self) -> Callable[[optuna.Study, FrozenTrial], None] | None:
+        return self._failed_trial_callback
+
+
+def retry_callback() -> Callable[[optuna.Study, FrozenTrial], None]:
+    """
+    Optuna's callback that queues a failed trial again (same params, user and system attributes) up to
+    :data:`MAX_RETRY` times: ``RetryHeartbeatStaleTrialCallback`` (Optuna >= 4.9), else ``RetryFailedTrialCallback``.
+    """
+    callback_class = getattr(optuna.storages, "RetryHeartbeatStaleTrialCallback", None)
+    if callback_class is None:
+        callback_class = optuna.storages.RetryFailedTrialCallback
+    with warnings.catch_warnings():  # Optuna marks heartbeats experimental; this project depends on them on purpose
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return callback_class(max_retry=MAX_RETRY)
+
+
+def rdb_url(url: str) -> str:
+    """
+    An RDB URL with an installed driver: ``postgresql://`` becomes ``postgresql+psycopg2://`` (the ``zoo`` extra's
+    driver) or ``postgresql+psycopg://`` (psycopg 3), whichever is installed; other URLs are kept.
+
+    >>> rdb_url("sqlite:///study.db")
+    'sqlite:///study.db'
+
+    :param url: a SQLAlchemy URL
+    :raises ValueError: for a PostgreSQL URL when no driver is installed
+    """
+    if not url.startswith(("postgresql://", "postgres://")):
+        return url
+    rest = url.split("://", 1)[1]
+    for module, dialect in (("psycopg2", "psycopg2"), ("psycopg", "psycopg")):
+        try:
+            __import__(module)
+        except ImportError:
+            continue
+        return f"postgresql+{dialect}://{rest}"
+    raise ValueError(f"{url!r} needs a PostgreSQL driver: pip install 'sb3_trmrl[zoo]' (psycopg2-binary)")
+
+
+def make_storage(storage: str | os.PathLike, heartbeat_interval: int = DEFAULT_HEARTBEAT_INTERVAL) -> BaseStorage:
+    """
+    A study storage with heartbeats (grace period: twice the interval) and :data:`MAX_RETRY` retries of the trials
+    of killed workers.
+
+    - a path ending in ``.log``: a journal file (:class:`HeartbeatJournalStorage`; one machine, no server);
+    - ``postgresql://user:pass@host/db`` (shared by many machines), ``sqlite:///study.db`` or another SQLAlchemy
+      URL: :class:`optuna.storages.RDBStorage`.
+
+    :param storage: the path or URL
+    :param heartbeat_interval: seconds between heartbeats (> 0)
+    :raises ValueError: for a storage that is neither, or a bad interval
+    """
+    if not (isinstance(heartbeat_interval, int) and heartbeat_interval > 0):
+        raise ValueError(f"heartbeat_interval must be a positive number of seconds, got {heartbeat_interval!r}")
+    text = str(storage)
+    retry = retry_callback()
+    if text.endswith(".log"):
+        return HeartbeatJournalStorage(text, heartbeat_interval, 2 * heartbeat_interval, retry)
+    if "://" in text:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return RDBStorage(
+                rdb_url(text),
+                heartbeat_interval=heartbeat_interval,
+                grace_period=2 * heartbeat_interval,
+                heartbeat_stale_trial_callback=retry,
+            )
+    raise ValueError(
+        f"Unknown storage {text!r}: use a journal file path ending in '.log', 'postgresql://user:pass@host/db'"
+        " or 'sqlite:///study.db'"
+    )
+
+
+def record_worker(trial: optuna.Trial, run_folder: str | os.PathLike | None = None) -> None:
+    """
+    Record on a trial who runs it: ``host``, ``pid`` and, for a training trial, its ``run_folder``.
+
+    :param trial: the running trial
+    :param run_folder: the trial's run folder
+    """
+    trial.set_user_attr("host", socket.gethostname())
+    trial.set_user_attr("pid", os.getpid())
+    if run_folder is not None:
+        trial.set_user_attr("run_folder", str(run_folder))
+
+
+def load_trial(storage: str | os.PathLike, study_name: str, trial_number: int | None = None) -> FrozenTrial:
+    """
+    A trial of a stored study: the one numbered ``trial_number``, or the best one.
+
+    :param storage: the study's storage (as :func:`make_storage` takes it)
+    :param study_name: the study's name
+    :param trial_number: the trial's number (as Optuna and ``sb3-trmrl optimize`` print it), None for the best
+    :raises ValueError: naming the study's studies or trials when there is no such study or trial
+    """
+    opened = make_storage(storage)
+    names = [summary.study_name for summary in optuna.get_all_study_summaries(opened)]
+    if study_name not in names:
+        raise ValueError(f"No study {study_name!r} in {str(storage)!r}; its studies: {names!r}")
+    study = optuna.load_study(study_name=study_name, storage=opened)
+    if trial_number is None:
+        try:
+            return study.best_trial
+        except ValueError as error:
+            raise ValueError(f"The study {study_name!r} has no finished trial yet") from error
+    trials = {trial.number: trial for trial in study.get_trials(deepcopy=False)}
+    if trial_number not in trials:
+        raise ValueError(f"The study {study_name!r} has no trial {trial_number!r}; its trials: 0..{len(trials) - 1}")
+    return trials[trial_number]
+
+
+def trial_summary(trial: FrozenTrial) -> dict[str, Any]:
+    """What a run's ``config.yml`` records of the trial its hyper-parameters came from."""
+    return {"number": trial.number, "state": trial.state.name, "value": trial.value, "params": dict(trial.params)}

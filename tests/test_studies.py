@@ -1,0 +1,165 @@
+"""Fault-tolerant studies: storages, heartbeats, a killed worker's trial re-run, trials turned into runs."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+optuna = pytest.importorskip("optuna")
+
+from optuna.storages import JournalStorage, RDBStorage  # noqa: E402
+from optuna.trial import TrialState  # noqa: E402
+
+from sb3_trmrl.cli import main  # noqa: E402
+from sb3_trmrl.studies import HeartbeatJournalStorage, load_trial, make_storage, rdb_url  # noqa: E402
+
+ENV_ID = "TrMRL-PointGoal-v0"
+WORKER = """
+import sys, time, optuna
+from sb3_trmrl.studies import make_storage, record_worker
+study = optuna.create_study(study_name="s", storage=make_storage(sys.argv[1], heartbeat_interval=1), load_if_exists=True)
+def objective(trial):
+    x = trial.suggest_float("x", 0, 1)
+    record_worker(trial)
+    print("running", flush=True)
+    time.sleep(float(sys.argv[2]))
+    return x
+study.optimize(objective, n_trials=1)
+"""
+
+
+def test_storage_kinds(tmp_path):
+    assert isinstance(make_storage(tmp_path / "a" / "study.log"), HeartbeatJournalStorage)
+    assert isinstance(make_storage(f"sqlite:///{tmp_path / 'study.db'}"), RDBStorage)
+    assert isinstance(make_storage(tmp_path / "study.log"), JournalStorage)
+    with pytest.raises(ValueError, match=r"Unknown storage 'study\.db': use a journal file path ending in '\.log'"):
+        make_storage("study.db")
+    with pytest.raises(ValueError, match="heartbeat_interval must be a positive number of seconds, got 0"):
+        make_storage(tmp_path / "study.log", heartbeat_interval=0)
+    pytest.importorskip("psycopg2")
+    assert rdb_url("postgresql://user:pass@host/db") == "postgresql+psycopg2://user:pass@host/db"
+
+
+def _kill_a_worker_mid_trial(storage: str) -> int:
+    worker = subprocess.Popen([sys.executable, "-c", WORKER, storage, "600"], stdout=subprocess.PIPE, text=True)
+    assert worker.stdout is not None and worker.stdout.readline().strip() == "running"
+    os.kill(worker.pid, signal.SIGKILL)
+    worker.wait()
+    return worker.pid
+
+
+def _check_retry(storage: str) -> None:
+    pid = _kill_a_worker_mid_trial(storage)
+    (trial,) = optuna.load_study(study_name="s", storage=make_storage(storage)).trials
+    assert trial.state == TrialState.RUNNING and trial.user_attrs["pid"] == pid
+    assert trial.user_attrs["host"] == socket.gethostname()
+    time.sleep(2.5)  # past the grace period (twice the 1 s interval)
+    subprocess.run([sys.executable, "-c", WORKER, storage, "0"], check=True, capture_output=True)
+    trials = optuna.load_study(study_name="s", storage=make_storage(storage)).trials
+    assert [t.state for t in trials] == [TrialState.FAIL, TrialState.COMPLETE]
+    assert trials[1].params == trials[0].params  # the killed trial, re-run
+    assert trials[1].system_attrs["failed_trial"] == 0
+
+
+def test_a_killed_workers_trial_is_rerun_journal(tmp_path):
+    _check_retry(str(tmp_path / "study.log"))
+
+
+def test_a_killed_workers_trial_is_rerun_sqlite(tmp_path):
+    _check_retry(f"sqlite:///{tmp_path / 'study.db'}")
+
+
+@pytest.fixture
+def postgres():
+    """A throwaway PostgreSQL cluster on a free port (as user postgres when run as root), stopped and removed afterwards."""
+    pytest.importorskip("psycopg2")
+    binaries = Path("/usr/lib/postgresql/15/bin")
+    as_root = os.geteuid() == 0
+    if not (binaries / "initdb").exists() or (as_root and shutil.which("runuser") is None):
+        pytest.skip("PostgreSQL 15 is not installed")
+    home = Path(tempfile.mkdtemp(prefix="sb3-trmrl-pg-"))  # outside pytest's root-only tmp_path
+    prefix = ["runuser", "-u", "postgres", "--"] if as_root else []
+    if as_root:
+        shutil.chown(home, "postgres")
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    data = home / "data"
+    pg_ctl = [*prefix, str(binaries / "pg_ctl"), "-D", str(data)]
+    try:
+        subprocess.run(
+            [*prefix, str(binaries / "initdb"), "-D", str(data), "-A", "trust", "-U", "trmrl"], check=True, capture_output=True
+        )
+        options = f"-p {port} -k {home} -c listen_addresses=127.0.0.1"
+        subprocess.run([*pg_ctl, "-o", options, "-l", str(home / "log"), "-w", "start"], check=True, capture_output=True)
+        createdb = [*prefix, str(binaries / "createdb"), "-h", "127.0.0.1", "-p", str(port), "-U", "trmrl", "studies"]
+        subprocess.run(createdb, check=True, capture_output=True)
+        yield f"postgresql://trmrl@127.0.0.1:{port}/studies"
+    finally:
+        subprocess.run([*pg_ctl, "-m", "immediate", "stop"], capture_output=True)
+        shutil.rmtree(home, ignore_errors=True)
+
+
+def test_a_killed_workers_trial_is_rerun_postgresql(postgres):
+    _check_retry(postgres)  # the README's plain postgresql:// URL, with the zoo extra's driver
+
+
+def _study_with_a_trmrl_trial(storage: str) -> None:
+    study = optuna.create_study(study_name="trmrl", storage=make_storage(storage), direction="maximize")
+    params = {"d_model": 16, "n_layers": 1, "ffn_multiplier": 2, "init_std": 0.2, "value_function": "shared",
+              "output_weights_scale": 0.01, "batch_size": 40, "learning_rate": 1e-3, "ent_coef": 1e-8, "n_epochs": 2,
+              "clip_range": 0.2, "gamma": 0.9, "gae_lambda": 0.9, "max_grad_norm": 0.5}  # fmt: skip
+    distributions = {
+        name: optuna.distributions.CategoricalDistribution([value])
+        for name, value in params.items()
+        if name != "learning_rate"
+    }
+    distributions["learning_rate"] = optuna.distributions.FloatDistribution(1e-5, 1e-2, log=True)
+    study.add_trial(optuna.trial.create_trial(params=params, distributions=distributions, value=-1.0))
+    study.add_trial(optuna.trial.create_trial(params=params, distributions=distributions, value=-2.0))  # the zoo skips id 0
+
+
+def test_train_from_a_trial(tmp_path):
+    storage = str(tmp_path / "study.log")
+    _study_with_a_trmrl_trial(storage)
+    assert load_trial(storage, "trmrl", None).number == 0
+    for flag in (["--trial-id", "0"], ["--best"]):
+        main(["train", ENV_ID, "--timesteps", "80", "--log-folder", str(tmp_path), "--no-progress", "--verbose", "0",
+              "--storage", storage, "--study-name", "trmrl", *flag, "--params", "n_envs:2", "n_steps:40"])  # fmt: skip
+    folder = tmp_path / "trmrl" / f"{ENV_ID}_0"
+    config = yaml.safe_load((folder / "config.yml").read_text())
+    assert config["trial"]["number"] == 0 and config["trial"]["study_name"] == "trmrl"
+    assert config["hyperparams"]["batch_size"] == 40 and config["hyperparams"]["n_epochs"] == 2
+    kwargs = config["hyperparams"]["policy_kwargs"]
+    assert kwargs["d_model"] == 16 and kwargs["n_heads"] == 2 and kwargs["dim_feedforward"] == 32
+    assert kwargs["preset"] == "cpu" and kwargs["value_function"] == "shared"  # merged into the entry's
+    with pytest.raises(SystemExit, match=r"no trial 7; its trials: 0\.\.1"):
+        main(["train", ENV_ID, "--storage", storage, "--study-name", "trmrl", "--trial-id", "7"])
+    with pytest.raises(SystemExit, match="No study 'other'"):
+        main(["train", ENV_ID, "--storage", storage, "--study-name", "other", "--best"])
+
+
+def test_zoo_trial_id_reads_a_trmrl_study(tmp_path):
+    pytest.importorskip("rl_zoo3")
+    storage = str(tmp_path / "study.log")
+    _study_with_a_trmrl_trial(storage)
+    conf = str(Path(__file__).resolve().parent.parent / "zoo_configs" / "ppo.yml")
+    subprocess.run(
+        [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV_ID, "--gym-packages", "sb3_trmrl",
+         "--conf-file", conf, "-n", "80", "--storage", storage, "--study-name", "trmrl", "--trial-id", "1",
+         "-f", str(tmp_path / "logs"), "-params", "n_envs:2", "n_steps:40"],
+        check=True, capture_output=True, cwd=tmp_path,
+    )  # fmt: skip
+    saved = yaml.load(next((tmp_path / "logs").rglob("config.yml")).read_text(), Loader=yaml.UnsafeLoader)
+    entries = dict(saved)
+    assert entries["batch_size"] == 40 and "d_model" in str(entries["policy_kwargs"])
