@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import ast
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -166,9 +167,38 @@ def duration(text: str) -> float:
     return seconds
 
 
+def _trial_hyperparams(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """
+    ``train --storage S --study-name N --trial-id K`` (or ``--best``): that trial's hyper-parameters over the entry's
+    (its ``policy_kwargs`` merged into the entry's), and what ``config.yml`` records of the trial.
+    """
+    if args.trial_id is None and not args.best:
+        if args.storage or args.study_name:
+            raise ValueError("--storage and --study-name pick a trial with --trial-id K or --best")
+        return {}, None
+    if not (args.storage and args.study_name):
+        raise ValueError("--trial-id / --best need --storage and --study-name")
+    if args.trial_id is not None and args.best:
+        raise ValueError("give --trial-id K or --best, not both")
+    from sb3_trmrl.studies import load_trial, trial_summary
+    from sb3_trmrl.training import CONFIG_DIR, METHODS, evaluate_string, load_hyperparams
+    from sb3_trmrl.zoo import convert_trmrl_params
+
+    trial = load_trial(args.storage, args.study_name, args.trial_id)
+    if "d_model" not in trial.params:
+        raise ValueError(f"Trial {trial.number} of {args.study_name!r} was not sampled by sb3-trmrl optimize's TrMRL sampler")
+    sampled = convert_trmrl_params(trial.params)
+    entry = load_hyperparams(args.conf_file or CONFIG_DIR / METHODS[args.method][1], args.env_id)
+    base_kwargs = evaluate_string(entry.get("policy_kwargs")) or {}
+    sampled["policy_kwargs"] = {**base_kwargs, **sampled["policy_kwargs"]}
+    record = {"storage": str(args.storage), "study_name": args.study_name, **trial_summary(trial)}
+    return sampled, {"trial": record}
+
+
 def _train(args: argparse.Namespace) -> Path:
     from sb3_trmrl.training import train
 
+    trial_params, extra = _trial_hyperparams(args)
     start = time.perf_counter()
     _, run = train(
         args.env_id,
@@ -182,12 +212,13 @@ def _train(args: argparse.Namespace) -> Path:
         progress_bar=not args.no_progress,
         device=args.device,
         verbose=args.verbose,
-        overrides=key_values(args.params),
+        overrides={**trial_params, **key_values(args.params)},
         meta_eval_freq=args.eval_freq,
         meta_eval_tasks=args.eval_tasks,
         meta_eval_episodes=args.eval_episodes,
         meta_eval_split=args.eval_split,
         max_time_s=args.max_time,
+        extra_config=extra,
     )
     print(f"Trained in {time.perf_counter() - start:.0f} s; run folder: {run.folder}")
     return run.folder
@@ -201,46 +232,56 @@ def _plot(args: argparse.Namespace) -> None:
 
 
 def _main_job(args: argparse.Namespace) -> None:
-    """Train TrMRL on the default task, meta-evaluate it on held-out tasks, write the plots."""
-    print(f"sb3_trmrl main job: train TrMRL on {args.env_id}, meta-evaluate on 20 held-out tasks x 6 episodes, plot.")
-    train_args = argparse.Namespace(
-        env_id=args.env_id,
-        method="trmrl",
-        conf_file=None,
+    """
+    Train TrMRL on the default task, meta-evaluate it on held-out tasks under the paper's protocol, say how it
+    compares with the memoryless bound (PointGoal), write the plots.
+    """
+    from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, evaluate_meta
+    from sb3_trmrl.plots import memoryless_bound, plot_run
+    from sb3_trmrl.training import train
+
+    protocol = META_TEST_PROTOCOLS["paper"]
+    print(
+        f"sb3_trmrl main job: train TrMRL on {args.env_id}, meta-evaluate on {protocol.n_tasks} held-out tasks x "
+        f"{protocol.n_episodes} episodes, plot."
+    )
+    start = time.perf_counter()
+    model, run = train(
+        args.env_id,
         seed=args.seed,
-        timesteps=args.timesteps,
+        n_timesteps=args.timesteps,
         log_folder=args.log_folder,
-        save_freq=50_000,
-        resume=False,
-        no_progress=False,
         device=args.device,
         verbose=0,
-        params=None,
-        eval_freq=args.eval_freq,
-        eval_tasks=5,
-        eval_episodes=2,
-        eval_split="test",
-        max_time=None,
+        meta_eval_freq=args.eval_freq,
     )
-    folder = _train(train_args)
-    eval_args = argparse.Namespace(
-        model=str(folder / "model.zip"),
-        env_id=args.env_id,
-        protocol="paper",
-        n_tasks=None,
-        n_episodes=None,
-        n_exploration_episodes=None,
-        split="test",
-        stochastic=False,
-        seed=0,
-        env_kwargs=None,
-        vecnormalize=None,
-        output=None,
-        features=True,
-        device=args.device,
+    print(f"Trained in {time.perf_counter() - start:.0f} s; run folder: {run.folder}")
+    result = evaluate_meta(
+        model,
+        args.env_id,
+        n_tasks=protocol.n_tasks,
+        n_episodes=protocol.n_episodes,
+        deterministic=protocol.deterministic,
+        record_features=True,
+        **run.meta_test_kwargs(),
     )
-    _evaluate(eval_args)
-    _plot(argparse.Namespace(run=str(folder)))
+    print(result.table())
+    with open(run.folder / "meta_test.json", "w") as file:
+        json.dump(result.to_dict(), file, indent=2)
+    if result.features is not None and result.feature_tasks is not None:
+        np.savez_compressed(
+            run.folder / "meta_test_features.npz", features=result.features, feature_tasks=result.feature_tasks
+        )
+    bound = memoryless_bound(args.env_id, run.eval_env_kwargs())
+    if bound is not None:
+        returns = np.asarray(result.returns_per_episode)
+        verdict = "beaten in every episode" if (returns > bound).all() else "NOT beaten in every episode"
+        print(
+            f"Memoryless bound: {bound:.2f} per episode (the best any policy that ignores its rewards can expect). "
+            f"TrMRL: {returns.min():.2f} to {returns.max():.2f} per episode: {verdict}."
+        )
+    for path in plot_run(run.folder):
+        print(f"Wrote {path}")
 
 
 def _add_meta_test_arguments(parser: argparse.ArgumentParser, n_episodes: int | None) -> None:
@@ -295,7 +336,9 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--method", default="trmrl", choices=sorted(METHODS), help="picks the algorithm and config file")
     train.add_argument("--conf-file", default=None, help="RL-Zoo yaml file (default: the method's file in zoo_configs/)")
     train.add_argument("--seed", type=int, default=0)
-    train.add_argument("--timesteps", type=int, default=None, help="total env steps (default: the config's n_timesteps)")
+    train.add_argument(
+        "--timesteps", type=int, default=None, help="total env steps (default: the config's n_timesteps; --resume: the run's)"
+    )
     train.add_argument("--log-folder", default="logs")
     train.add_argument("--save-freq", type=int, default=50_000, help="checkpoint every N env steps")
     train.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
@@ -316,6 +359,10 @@ def _parser() -> argparse.ArgumentParser:
         help="train: meta-evaluate (and pick best/) on training-distribution tasks, not the held-out ones",
     )
     train.add_argument("--params", nargs="*", help="override config entries, key:value")
+    train.add_argument("--storage", default=None, help="a study's storage (.log journal, postgresql://..., sqlite:///...)")
+    train.add_argument("--study-name", default=None, help="the study of --trial-id / --best")
+    train.add_argument("--trial-id", type=int, default=None, help="train with this trial's hyper-parameters (its number)")
+    train.add_argument("--best", action="store_true", help="train with the study's best trial's hyper-parameters")
     train.add_argument("--no-progress", action="store_true")
     train.add_argument("--device", default="auto")
     train.add_argument("--verbose", type=int, default=1)
@@ -345,8 +392,11 @@ def _parser() -> argparse.ArgumentParser:
     # Listed for --help; main() hands their arguments to the zoo's scripts untouched.
     commands.add_parser("record-video", help="rl_zoo3.record_video with the TrMRL ids registered (the zoo's arguments)")
     commands.add_parser(
-        "optimize", help="rl_zoo3.train -optimize with a TrMRLPolicy sampler (transformer included; the zoo's arguments)"
+        "optimize",
+        help="rl_zoo3.train -optimize with a TrMRLPolicy sampler (transformer included; the zoo's arguments), on a"
+        " fault-tolerant study (--heartbeat-interval SECONDS, default 60)",
     )
+    commands.add_parser("ablate", help="the paper's ablation studies (Appendix D) as shared grid studies: ablate --help")
 
     job = commands.add_parser("main", help="the README's main job: train + meta-evaluate + plot on the default task")
     job.add_argument("--env-id", default=MAIN_ENV_ID)
@@ -359,15 +409,30 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: the errors that a user's input causes: printed as one line (``SB3_TRMRL_TRACEBACK=1`` shows the traceback)
+USER_ERRORS = (ValueError, TypeError, FileNotFoundError, BlockingIOError, KeyError)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of ``sb3-trmrl`` and ``python -m sb3_trmrl``."""
     import sb3_trmrl  # noqa: F401  (registers the env ids and the policy alias)
 
     argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] in (["record-video"], ["optimize"]):  # everything after it belongs to the zoo's own parser
-        from sb3_trmrl.zoo import optimize, record_video
+    try:
+        if argv[:1] in (["record-video"], ["optimize"]):  # everything after it belongs to the zoo's own parser
+            from sb3_trmrl.zoo import optimize, record_video
 
-        (record_video if argv[0] == "record-video" else optimize)(argv[1:])
-        return
-    args = _parser().parse_args(argv)
-    args.handler(args)
+            (record_video if argv[0] == "record-video" else optimize)(argv[1:])
+            return
+        if argv[:1] == ["ablate"]:
+            from sb3_trmrl.ablations import main as ablate
+
+            ablate(argv[1:])
+            return
+        args = _parser().parse_args(argv)
+        args.handler(args)
+    except USER_ERRORS as error:
+        if os.environ.get("SB3_TRMRL_TRACEBACK"):
+            raise
+        message = error.args[0] if isinstance(error, KeyError) and error.args else error
+        raise SystemExit(f"sb3-trmrl: error: {message}") from None

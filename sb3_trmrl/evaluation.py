@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import difflib
 import importlib
 import json
 import os
@@ -201,7 +202,9 @@ def check_env_id(env_id: str) -> None:
         importlib.import_module(module)
     if name not in gym.registry:
         trmrl_ids = sorted(name for name in gym.registry if name.startswith("TrMRL-"))
-        raise ValueError(f"Unknown env id {env_id!r}; the registered TrMRL ids are {trmrl_ids!r}")
+        closest = difflib.get_close_matches(name, trmrl_ids, n=3, cutoff=0.5)
+        hint = f"did you mean {' or '.join(repr(match) for match in closest)}? " if closest else ""
+        raise ValueError(f"Unknown env id {env_id!r}; {hint}the registered TrMRL ids are {trmrl_ids!r}")
 
 
 def spread_indices(n_available: int, n_tasks: int) -> list[int]:

@@ -10,11 +10,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from sb3_trmrl.evaluation import META_EVAL_LOG, read_meta_eval_log
 
 __all__ = [
     "format_env_steps",
+    "memoryless_bound",
+    "memoryless_bound_of_run",
     "meta_eval_curve",
     "plot_adaptation",
     "plot_learning_curve",
@@ -22,6 +25,7 @@ __all__ = [
     "plot_run",
     "plot_working_memory_pca",
     "pyplot",
+    "read_progress",
     "save_with_side_legend",
     "set_env_steps_axis",
     "task_scalar",
@@ -88,16 +92,23 @@ def save_with_side_legend(figure: Any, axes: Any, output: str | os.PathLike, tit
     pyplot().close(figure)
 
 
-def _read_progress(folder: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(timesteps, rollout/ep_rew_mean) from every progress*.csv of a run (resumed segments included)."""
+def read_progress(folder: str | os.PathLike, key: str = "rollout/ep_rew_mean") -> tuple[np.ndarray, np.ndarray]:
+    """
+    A logged quantity over env steps from every ``progress*.csv`` of a run (resumed segments included; of a step
+    logged twice, the later segment wins).
+
+    :param folder: a run folder
+    :param key: the column (``rollout/ep_rew_mean``: the training return per trial; ``rollout/success_rate``)
+    :return: (timesteps, values)
+    """
     import csv
 
     points: dict[int, float] = {}
-    for path in sorted(glob.glob(str(folder / "progress*.csv")), key=os.path.getmtime):
+    for path in sorted(glob.glob(str(Path(folder) / "progress*.csv")), key=os.path.getmtime):
         with open(path) as file:
             for row in csv.DictReader(file):
-                if row.get("rollout/ep_rew_mean") and row.get("time/total_timesteps"):
-                    points[int(float(row["time/total_timesteps"]))] = float(row["rollout/ep_rew_mean"])
+                if row.get(key) and row.get("time/total_timesteps"):
+                    points[int(float(row["time/total_timesteps"]))] = float(row[key])
     steps = np.array(sorted(points))
     return steps, np.array([points[s] for s in steps])
 
@@ -119,7 +130,10 @@ def meta_eval_title(runs: Sequence[str | os.PathLike]) -> str:
 
 
 def plot_learning_curve(
-    runs: Sequence[str | os.PathLike], output: str | os.PathLike, labels: Sequence[str] | None = None
+    runs: Sequence[str | os.PathLike],
+    output: str | os.PathLike,
+    labels: Sequence[str] | None = None,
+    bound: float | None = None,
 ) -> None:
     """
     Training return (``rollout/ep_rew_mean``, one trial) and meta-test return over env steps (the
@@ -129,6 +143,7 @@ def plot_learning_curve(
     :param runs: run folders
     :param output: PNG path
     :param labels: one label per run (runs with the same label are seeds of one method)
+    :param bound: the memoryless bound per episode, drawn on the meta-test axis (None: no line)
     """
     plt = pyplot()
     labels = list(labels) if labels is not None else [Path(run).name for run in runs]
@@ -136,7 +151,7 @@ def plot_learning_curve(
     for label in dict.fromkeys(labels):
         folders = [Path(run) for run, name in zip(runs, labels, strict=True) if name == label]
         for axis, curves in (
-            (train_axis, [_read_progress(f) for f in folders]),
+            (train_axis, [read_progress(f) for f in folders]),
             (test_axis, [meta_eval_curve(f) for f in folders]),
         ):
             curves = [(x, y) for x, y in curves if len(x)]
@@ -147,6 +162,8 @@ def plot_learning_curve(
             (line,) = axis.plot(grid, values.mean(axis=0), label=f"{label} ({len(curves)} seed{'s' * (len(curves) > 1)})")
             if len(curves) > 1:
                 axis.fill_between(grid, values.min(axis=0), values.max(axis=0), color=line.get_color(), alpha=0.2)
+    if bound is not None:
+        test_axis.axhline(bound, color="k", linestyle="--", label=f"memoryless bound ({bound:.2f})")
     train_axis.set(title="Training (train tasks)", ylabel="return per trial")
     test_axis.set(title=meta_eval_title(runs), ylabel="mean return per episode")
     for axis in (train_axis, test_axis):
@@ -174,12 +191,13 @@ def meta_eval_curve(folder: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     return steps, np.array([points[s] for s in steps])
 
 
-def plot_adaptation(results: dict[str, dict[str, Any]], output: str | os.PathLike) -> None:
+def plot_adaptation(results: dict[str, dict[str, Any]], output: str | os.PathLike, bound: float | None = None) -> None:
     """
     Mean (± std over tasks) return, and success rate if any, per episode index of a meta-test trial.
 
     :param results: label -> ``MetaEvalResult.to_dict()``
     :param output: PNG path
+    :param bound: the memoryless bound per episode, drawn as a dashed line (None: no line)
     """
     plt = pyplot()
     with_success = any(r.get("success_per_episode") is not None for r in results.values())
@@ -190,7 +208,13 @@ def plot_adaptation(results: dict[str, dict[str, Any]], output: str | os.PathLik
         axes[0, 0].errorbar(episodes, mean, yerr=std, marker="o", capsize=3, label=label)
         if with_success and result.get("success_per_episode") is not None:
             axes[0, 1].plot(episodes, result["success_per_episode"], marker="o", label=label)
-    axes[0, 0].set(title="Adaptation across episodes (held-out tasks)", xlabel="episode in trial", ylabel="return")
+    if bound is not None:
+        axes[0, 0].axhline(bound, color="k", linestyle="--", label=f"memoryless bound ({bound:.2f})")
+    axes[0, 0].set(
+        title="Adaptation across episodes (held-out tasks)\nerror bars: std over tasks",
+        xlabel="episode in trial",
+        ylabel="return",
+    )
     if with_success:
         axes[0, 1].set(title="Success per episode", xlabel="episode in trial", ylabel="success rate", ylim=(-0.05, 1.05))
     for axis in axes[0]:
@@ -261,6 +285,42 @@ def plot_working_memory_pca(
     plt.close(figure)
 
 
+def memoryless_bound_of_run(folder: str | os.PathLike) -> float | None:
+    """
+    The memoryless bound per episode of a PointGoal run (:func:`sb3_trmrl.envs.toy.memoryless_return_bound` with the
+    run's env settings), None for other envs or a folder without ``config.yml``.
+
+    :param folder: a run folder
+    """
+    config = Path(folder) / "config.yml"
+    if not config.exists():
+        return None
+    with open(config) as file:
+        saved = yaml.safe_load(file)
+    return memoryless_bound(saved["env_id"], (saved.get("hyperparams") or {}).get("env_kwargs"))
+
+
+def memoryless_bound(env_id: str, env_kwargs: dict[str, Any] | None = None) -> float | None:
+    """
+    The best return per episode that a memoryless policy can expect on ``env_id``, where it is known (PointGoal).
+
+    :param env_id: the env id
+    :param env_kwargs: the env kwargs over the id's registered ones
+    :return: the bound, or None
+    """
+    import gymnasium as gym
+
+    from sb3_trmrl.envs.toy import memoryless_return_bound
+
+    if env_id.split(":")[-1] not in gym.registry:
+        return None
+    kwargs = {**gym.spec(env_id.split(":")[-1]).kwargs, **(env_kwargs or {})}
+    if not str(kwargs.get("env_class", "")).endswith(":PointGoalEnv"):
+        return None
+    geometry = {key: kwargs[key] for key in ("radius", "max_step") if key in kwargs}
+    return memoryless_return_bound(episode_length=int(kwargs.get("episode_length", 20)), episodes_per_trial=1, **geometry)
+
+
 def plot_run(folder: str | os.PathLike) -> list[Path]:
     """
     Every plot of one run folder (written by ``sb3-trmrl train`` and ``evaluate``) into ``<folder>/plots``.
@@ -272,14 +332,15 @@ def plot_run(folder: str | os.PathLike) -> list[Path]:
     out = folder / "plots"
     out.mkdir(exist_ok=True)
     written = []
-    if _read_progress(folder)[0].size or read_meta_eval_log(folder / META_EVAL_LOG):
-        plot_learning_curve([folder], out / "learning_curve.png", labels=[folder.parent.name])
+    bound = memoryless_bound_of_run(folder)
+    if read_progress(folder)[0].size or read_meta_eval_log(folder / META_EVAL_LOG):
+        plot_learning_curve([folder], out / "learning_curve.png", labels=[folder.parent.name], bound=bound)
         written.append(out / "learning_curve.png")
     evaluation = folder / "meta_test.json"
     if evaluation.exists():
         with open(evaluation) as file:
             result = json.load(file)
-        plot_adaptation({folder.parent.name: result}, out / "adaptation.png")
+        plot_adaptation({folder.parent.name: result}, out / "adaptation.png", bound=bound)
         plot_online_reward({folder.parent.name: result}, out / "online_reward.png")
         written += [out / "adaptation.png", out / "online_reward.png"]
         features_path = folder / "meta_test_features.npz"

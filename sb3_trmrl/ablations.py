@@ -1,0 +1,455 @@
+"""The paper's ablation studies (Melo 2022, Appendix D) as grid studies that many machines share.
+
+``sb3-trmrl ablate STUDY ENV_ID`` works through the unfinished (variant, seed) points of a study's grid on a
+fault-tolerant Optuna study (:mod:`sb3_trmrl.studies`): start it on several machines with one shared storage and they
+share the grid; a killed worker's point is re-run by the next worker and resumes from its last checkpoint. Each point
+is an ordinary run folder (``sb3-trmrl evaluate`` / ``plot`` read it). ``--report OUT.json`` writes the finished
+points' learning curves (mean and 95 % bootstrap interval over seeds) and held-out meta-tests, and ``OUT.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import optuna
+import torch as th
+from optuna.trial import FrozenTrial, TrialState
+
+from sb3_trmrl.envs.tasks import check_choice
+from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, make_storage, record_worker, retry_callback
+
+__all__ = ["STUDIES", "AblationStudy", "Variant", "main", "report", "run_points", "study_variants"]
+
+#: study -> (the paper's values, what they set)
+STUDIES: dict[str, tuple[tuple[str, ...], str]] = {
+    "tfixup": (("tfixup", "post_ln", "pre_ln", "none"), "initialisation and normalisation (Appendix D.1)"),
+    "window": (("1", "5", "10", "25", "50"), "working-memory length N, env kwarg n_transitions (Appendix D.2)"),
+    "layers": (("1", "4", "8", "12"), "encoder layers, policy kwarg n_layers (Appendix D.3)"),
+    "heads": (("1", "2", "4", "8"), "attention heads, policy kwarg n_heads (Appendix D.4; must divide d_model)"),
+}
+#: the tfixup study's variants: T-Fixup without LayerNorm (the paper's), standard Xavier init with post- or pre-LN,
+#: and standard init without any normalisation
+_TFIXUP_VARIANTS: dict[str, dict[str, Any]] = {
+    "tfixup": {"tfixup": True, "layer_norm": None},
+    "post_ln": {"tfixup": False, "layer_norm": "post"},
+    "pre_ln": {"tfixup": False, "layer_norm": "pre"},
+    "none": {"tfixup": False, "layer_norm": None},
+}
+
+
+@dataclass(frozen=True)
+class Variant:
+    """
+    One line of an ablation figure.
+
+    :param label: its name (a value of ``--values``)
+    :param policy_kwargs: entries merged into the config entry's ``policy_kwargs``
+    :param env_kwargs: entries merged into the config entry's ``env_kwargs``
+    """
+
+    label: str
+    policy_kwargs: dict[str, Any] = field(default_factory=dict)
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def params(self) -> dict[str, Any]:
+        """What the variant changes, as the report records it."""
+        return {
+            **({"policy_kwargs": self.policy_kwargs} if self.policy_kwargs else {}),
+            **({"env_kwargs": self.env_kwargs} if self.env_kwargs else {}),
+        }
+
+
+def _positive_ints(study: str, values: Sequence[str]) -> list[int]:
+    numbers = []
+    for value in values:
+        try:
+            number = int(value)
+        except ValueError:
+            number = 0
+        if number < 1:
+            raise ValueError(f"{study} values must be whole numbers >= 1, got {value!r}")
+        numbers.append(number)
+    return numbers
+
+
+def study_variants(study: str, values: Sequence[str] | None = None, d_model: int | None = None) -> list[Variant]:
+    """
+    The variants of an ablation study.
+
+    >>> [variant.label for variant in study_variants("layers")]
+    ['1', '4', '8', '12']
+    >>> study_variants("window", ["5"])[0].env_kwargs
+    {'n_transitions': 5}
+
+    :param study: one of :data:`STUDIES`
+    :param values: the variants (default: the study's values in :data:`STUDIES`)
+    :param d_model: the base architecture's d_model, to refuse head counts that do not divide it
+    :raises ValueError: naming the bad study or value and the allowed ones
+    """
+    check_choice("study", study, tuple(STUDIES))
+    values = list(values) if values else list(STUDIES[study][0])
+    if len(set(values)) != len(values):
+        raise ValueError(f"--values lists a variant twice: {values!r}")
+    if study == "tfixup":
+        for value in values:
+            check_choice("tfixup variant", value, tuple(_TFIXUP_VARIANTS))
+        return [Variant(value, policy_kwargs=dict(_TFIXUP_VARIANTS[value])) for value in values]
+    numbers = _positive_ints(study, values)
+    if study == "window":
+        return [Variant(str(n), env_kwargs={"n_transitions": n}) for n in numbers]
+    if study == "layers":
+        return [Variant(str(n), policy_kwargs={"n_layers": n}) for n in numbers]
+    if d_model is not None:
+        bad = [n for n in numbers if d_model % n]
+        if bad:
+            raise ValueError(f"heads values {bad!r} do not divide the base architecture's d_model {d_model}")
+    return [Variant(str(n), policy_kwargs={"n_heads": n}) for n in numbers]
+
+
+@dataclass
+class AblationStudy:
+    """
+    An ablation grid: variants × seeds of one env at one budget, its storage and where its run folders live.
+
+    :param study: one of :data:`STUDIES`
+    :param env_id: the env id
+    :param variants: the variants (:func:`study_variants`)
+    :param seeds: the seeds of every variant
+    :param budget: env steps per run
+    :param storage: the study storage (a ``.log`` journal file, ``postgresql://…``, ``sqlite:///…``)
+    :param log_folder: the root of the run folders: ``<log_folder>/<study>_<env_id>/<variant>/trmrl/<env_id>_<seed>``
+    :param save_freq: checkpoint interval of each run (env steps)
+    :param heartbeat_interval: seconds between a worker's heartbeats
+    :param study_name: the Optuna study's name (default ``ablate-<study>-<env_id>-<budget>``)
+    """
+
+    study: str
+    env_id: str
+    variants: list[Variant]
+    seeds: list[int]
+    budget: int
+    storage: str
+    log_folder: Path = Path("logs/ablations")
+    save_freq: int = 50_000
+    heartbeat_interval: int = DEFAULT_HEARTBEAT_INTERVAL
+    study_name: str | None = None
+
+    def __post_init__(self) -> None:
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"--seeds must list distinct seeds, got {self.seeds!r}")
+        if not (isinstance(self.budget, int) and self.budget > 0):
+            raise ValueError(f"--budget must be a positive number of env steps, got {self.budget!r}")
+        self.log_folder = Path(self.log_folder)
+        self.name = self.study_name or f"ablate-{self.study}-{self.env_id}-{self.budget}"
+
+    @property
+    def labels(self) -> list[str]:
+        return [variant.label for variant in self.variants]
+
+    def variant(self, label: str) -> Variant:
+        return next(variant for variant in self.variants if variant.label == label)
+
+    def run_folder(self, label: str, seed: int) -> Path:
+        """The run folder of one point."""
+        return self.log_folder / f"{self.study}_{self.env_id}" / label / "trmrl" / f"{self.env_id}_{seed}"
+
+    def open(self) -> optuna.Study:
+        """The Optuna study (created on first use); a worker with another grid for the same name is refused."""
+        grid = {"study": self.study, "env_id": self.env_id, "budget": self.budget, "labels": self.labels, "seeds": self.seeds}
+        study = optuna.create_study(
+            study_name=self.name,
+            storage=make_storage(self.storage, self.heartbeat_interval),
+            direction="maximize",
+            sampler=optuna.samplers.GridSampler({"variant": self.labels, "seed": self.seeds}, seed=0),
+            load_if_exists=True,
+        )
+        saved = study.user_attrs.get("grid")
+        if saved is None:
+            study.set_user_attr("grid", grid)
+        elif saved != grid:
+            raise ValueError(
+                f"The study {self.name!r} in {self.storage!r} holds another grid: {saved!r}; this call's: {grid!r}"
+            )
+        return study
+
+
+def _point_states(study: optuna.Study) -> dict[tuple[str, int], list[TrialState]]:
+    states: dict[tuple[str, int], list[TrialState]] = {}
+    for trial in study.get_trials(deepcopy=False):
+        if "variant" in trial.params and "seed" in trial.params:
+            states.setdefault((trial.params["variant"], trial.params["seed"]), []).append(trial.state)
+    return states
+
+
+def _untried_points(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, int]]:
+    states = _point_states(study)
+    return [(label, seed) for label in grid.labels for seed in grid.seeds if (label, seed) not in states]
+
+
+def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float:
+    """One point: train (or resume) its run, meta-test its final model under the paper's protocol; the trial's value."""
+    from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, evaluate_meta
+    from sb3_trmrl.run_folders import RunFolderLock
+    from sb3_trmrl.training import CONFIG_DIR, METHODS, Run, evaluate_string, load_hyperparams, train
+
+    label = trial.suggest_categorical("variant", grid.labels)
+    seed = trial.suggest_categorical("seed", grid.seeds)
+    variant = grid.variant(label)
+    folder = grid.run_folder(label, seed)
+    record_worker(trial, folder)
+    log_folder = folder.parent.parent  # train() puts the run in <log_folder>/trmrl/<env_id>_<seed>
+    if not (folder / "model.zip").exists():
+        lock = RunFolderLock(folder)
+        if not lock.try_acquire():  # another worker took the same point at the same moment: it finishes it
+            raise optuna.TrialPruned(f"{folder} is in use by a live process ({lock.holder()})")
+        lock.release()
+        entry = load_hyperparams(CONFIG_DIR / METHODS["trmrl"][1], grid.env_id)
+        overrides = {
+            "policy_kwargs": {**(evaluate_string(entry.get("policy_kwargs")) or {}), **variant.policy_kwargs},
+            "env_kwargs": {**(entry.get("env_kwargs") or {}), **variant.env_kwargs},
+        }
+        has_checkpoint = any((folder / "checkpoints").glob("rl_model_*_steps.zip"))
+        train(
+            grid.env_id,
+            seed=seed,
+            n_timesteps=grid.budget,
+            log_folder=log_folder,
+            save_freq=grid.save_freq,
+            resume=has_checkpoint,
+            progress_bar=False,
+            device=device,
+            verbose=0,
+            overrides=overrides if not has_checkpoint else None,
+            extra_config={"ablation": {"study": grid.study, "variant": label, **variant.params()}},
+        )
+    run = Run.from_folder(folder)
+    result_path = folder / "meta_test.json"
+    if not result_path.exists():
+        protocol = META_TEST_PROTOCOLS["paper"]
+        result = evaluate_meta(
+            run.load_model(device=device),
+            grid.env_id,
+            n_tasks=protocol.n_tasks,
+            n_episodes=protocol.n_episodes,
+            deterministic=protocol.deterministic,
+            **run.meta_test_kwargs(),
+        )
+        result_path.write_text(json.dumps(result.to_dict(), indent=2))
+    final = json.loads(result_path.read_text())
+    values = final["success_per_episode"] if final.get("success_per_episode") is not None else final["returns_per_episode"]
+    return float(np.mean(values))
+
+
+def _retry_failed(study: optuna.Study, trial: FrozenTrial) -> None:
+    """Re-queue a point whose trial raised (as a killed worker's is re-queued), up to ``studies.MAX_RETRY`` times."""
+    if trial.state == TrialState.FAIL:
+        retry_callback()(study, trial)
+
+
+def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None = None) -> int:
+    """
+    Work through the grid's unfinished points until none is left (or ``max_points`` were run): queued retries of
+    killed or failed points first, then untried points (Optuna's ``GridSampler`` picks them).
+
+    :param grid: the ablation grid
+    :param device: torch device
+    :param max_points: stop after this many points (None: until the grid is done)
+    :return: the number of points this call ran
+    """
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)  # fail_stale_trials
+    study = grid.open()
+    done = 0
+    while max_points is None or done < max_points:
+        optuna.storages.fail_stale_trials(study)  # a dead worker's point is queued again before the grid is read
+        waiting = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
+        untried = _untried_points(grid, study)
+        if not waiting and not untried:
+            break
+        print(f"ablate {grid.study} {grid.env_id}: {len(untried)} untried, {len(waiting)} queued points", flush=True)
+        study.optimize(
+            lambda trial: _train_point(grid, trial, device),
+            n_trials=1,
+            catch=(Exception,),
+            callbacks=[_retry_failed],
+        )
+        done += 1
+    states = _point_states(study)
+    running = sum(TrialState.RUNNING in s and TrialState.COMPLETE not in s for s in states.values())
+    complete = sum(TrialState.COMPLETE in s for s in states.values())
+    print(
+        f"ablate {grid.study} {grid.env_id}: {complete} of {len(grid.labels) * len(grid.seeds)} points complete,"
+        f" {running} running on other workers; this call ran {done}",
+        flush=True,
+    )
+    return done
+
+
+def _bootstrap_interval(values: np.ndarray, n_resamples: int = 2000, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """95 % percentile-bootstrap interval of the mean over seeds (axis 0), per column."""
+    generator = np.random.default_rng(seed)
+    picks = generator.integers(0, len(values), size=(n_resamples, len(values)))
+    means = values[picks].mean(axis=1)  # (n_resamples, n_points)
+    return np.percentile(means, 2.5, axis=0), np.percentile(means, 97.5, axis=0)
+
+
+def report(grid: AblationStudy, output: str | Path, n_points: int = 50) -> dict[str, Any]:
+    """
+    ``OUT.json`` and ``OUT.png`` from the finished points: per variant, the meta-training curve of each seed on a common
+    grid of env steps, and the held-out meta-test of each seed's final model (the paper's protocol).
+
+    :param grid: the ablation grid
+    :param output: the JSON path (the PNG goes beside it)
+    :param n_points: points of the common step grid
+    :return: the report
+    """
+    from sb3_trmrl.plots import pyplot, read_progress, set_env_steps_axis
+
+    output = Path(output)
+    metaworld = "ML1" in grid.env_id or "ML45" in grid.env_id
+    key = "rollout/success_rate" if metaworld else "rollout/ep_rew_mean"
+    finished: dict[str, list[tuple[int, tuple[np.ndarray, np.ndarray], float]]] = {}
+    for variant in grid.variants:
+        for seed in grid.seeds:
+            folder = grid.run_folder(variant.label, seed)
+            if not (folder / "model.zip").exists() or not (folder / "meta_test.json").exists():
+                continue
+            curve = read_progress(folder, key)
+            if not len(curve[0]):
+                continue
+            final = json.loads((folder / "meta_test.json").read_text())
+            per_episode = final["success_per_episode"] if metaworld else final["returns_per_episode"]
+            finished.setdefault(variant.label, []).append((seed, curve, round(float(np.mean(per_episode)), 6)))
+    # one grid of env steps for every line, from the first step that every run has logged (its first update)
+    first = max([int(curve[0][0]) for points in finished.values() for _, curve, _ in points], default=grid.budget)
+    steps = np.unique(np.linspace(first, grid.budget, n_points).round().astype(int))
+    variants = []
+    for variant in grid.variants:
+        points = finished.get(variant.label, [])
+        variants.append(
+            {
+                "label": variant.label,
+                "params": variant.params(),
+                "seeds": [seed for seed, _, _ in points],
+                "steps": steps.tolist(),
+                "curves": [np.interp(steps, *curve).round(6).tolist() for _, curve, _ in points],
+                "final": [final for _, _, final in points],
+            }
+        )
+    result = {
+        "study": grid.study,
+        "env_id": grid.env_id,
+        "budget_steps": grid.budget,
+        "metric": (
+            f"meta-training {'success rate' if metaworld else 'return per trial'} on training tasks ({key}, mean over the"
+            " last 100 trials); final: held-out meta-test of the final model, 20 tasks x 6 episodes, mean over episodes"
+        ),
+        "variants": variants,
+        "command": " ".join(["sb3-trmrl", "ablate", *sys.argv[2:]]) if sys.argv[1:2] == ["ablate"] else " ".join(sys.argv),
+        "machine": {
+            "platform": platform.platform(),
+            "processor": platform.processor(),
+            "torch": th.__version__,
+            "threads": th.get_num_threads(),
+        },
+    }
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(json.dumps(result, indent=2))
+    plt = pyplot()
+    figure, axis = plt.subplots(figsize=(7, 4.5))
+    for entry in variants:
+        if not entry["curves"]:
+            continue
+        values = np.array(entry["curves"])
+        (line,) = axis.plot(steps, values.mean(axis=0), label=f"{entry['label']} ({len(entry['seeds'])} seeds)")
+        if len(values) > 1:
+            low, high = _bootstrap_interval(values)
+            axis.fill_between(steps, low, high, color=line.get_color(), alpha=0.2)
+    axis.set(
+        title=f"{grid.study} ablation on {grid.env_id}\nmean over seeds, band: 95 % bootstrap interval",
+        ylabel="training success rate" if metaworld else "training return per trial",
+    )
+    set_env_steps_axis(axis)
+    axis.grid(alpha=0.3)
+    if axis.lines:
+        axis.legend(title=STUDIES[grid.study][1].split(" (")[0], fontsize=8)
+    figure.tight_layout()
+    figure.savefig(output.with_suffix(".png"), dpi=120)
+    plt.close(figure)
+    return result
+
+
+def _seeds(text: str) -> list[int]:
+    try:
+        return [int(part) for part in text.split(",") if part.strip()]
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"not a comma-separated list of seeds: {text!r}") from error
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sb3-trmrl ablate",
+        description="The paper's ablation studies (Appendix D) as grid studies that many machines share.",
+    )
+    parser.add_argument("study", choices=sorted(STUDIES), help="; ".join(f"{k}: {v[1]}" for k, v in STUDIES.items()))
+    parser.add_argument("env_id")
+    parser.add_argument("--values", default=None, help="comma-separated variants (default: the paper's)")
+    parser.add_argument("--seeds", type=_seeds, default=[0, 1, 2], help="comma-separated seeds (default 0,1,2)")
+    parser.add_argument("--budget", type=int, default=1_000_000, help="env steps per run (default 1 M)")
+    parser.add_argument(
+        "--storage",
+        default=None,
+        help="a .log journal file (default <log-folder>/ablations.log), postgresql://… or sqlite:///…",
+    )
+    parser.add_argument("--study-name", default=None, help="default: ablate-<study>-<env_id>-<budget>")
+    parser.add_argument("--log-folder", default="logs/ablations", help="root of the points' run folders")
+    parser.add_argument("--save-freq", type=int, default=50_000, help="checkpoint every N env steps")
+    parser.add_argument("--heartbeat-interval", type=int, default=DEFAULT_HEARTBEAT_INTERVAL, help="seconds (default 60)")
+    parser.add_argument("--max-points", type=int, default=None, help="run at most this many points, then stop")
+    parser.add_argument("--report", default=None, help="write OUT.json and OUT.png from the finished points; train nothing")
+    parser.add_argument("--device", default="auto")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``sb3-trmrl ablate``: run the grid's unfinished points, or write its report."""
+    import sb3_trmrl  # noqa: F401  (registers the env ids)
+    from sb3_trmrl.evaluation import check_env_id
+    from sb3_trmrl.training import CONFIG_DIR, evaluate_string, load_hyperparams
+
+    args = _parser().parse_args(argv)
+    check_env_id(args.env_id)
+    entry = load_hyperparams(CONFIG_DIR / "ppo.yml", args.env_id)
+    base = evaluate_string(entry.get("policy_kwargs")) or {}
+    from sb3_trmrl.policies import PRESETS
+
+    d_model = base.get("d_model") or PRESETS[base.get("preset", "paper_mujoco")]["d_model"]
+    variants = study_variants(args.study, args.values.split(",") if args.values else None, d_model)
+    grid = AblationStudy(
+        args.study,
+        args.env_id,
+        variants,
+        args.seeds,
+        args.budget,
+        args.storage or str(Path(args.log_folder) / "ablations.log"),
+        Path(args.log_folder),
+        args.save_freq,
+        args.heartbeat_interval,
+        args.study_name,
+    )
+    if args.report:
+        result = report(grid, args.report)
+        print(
+            f"Wrote {args.report} and {Path(args.report).with_suffix('.png')}: "
+            + ", ".join(f"{v['label']} ({len(v['seeds'])} seeds)" for v in result["variants"])
+        )
+        return
+    run_points(grid, args.device, args.max_points)

@@ -1,0 +1,103 @@
+"""Ablation studies: variants, a shared grid that survives a killed worker, the report and its figure."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytest.importorskip("optuna")
+
+from sb3_trmrl.ablations import AblationStudy, run_points, study_variants
+from sb3_trmrl.cli import main
+
+ENV_ID = "TrMRL-PointGoal-v0"
+
+
+def test_variants():
+    assert [v.policy_kwargs for v in study_variants("tfixup")] == [
+        {"tfixup": True, "layer_norm": None},
+        {"tfixup": False, "layer_norm": "post"},
+        {"tfixup": False, "layer_norm": "pre"},
+        {"tfixup": False, "layer_norm": None},
+    ]
+    assert [v.env_kwargs for v in study_variants("window", ["1", "50"])] == [{"n_transitions": 1}, {"n_transitions": 50}]
+    assert [v.label for v in study_variants("layers")] == ["1", "4", "8", "12"]
+    with pytest.raises(ValueError, match="Unknown study 'depth'"):
+        study_variants("depth")
+    with pytest.raises(ValueError, match="Unknown tfixup variant 'ln'"):
+        study_variants("tfixup", ["ln"])
+    with pytest.raises(ValueError, match="layers values must be whole numbers >= 1, got '0'"):
+        study_variants("layers", ["0"])
+    with pytest.raises(ValueError, match=r"heads values \[3\] do not divide the base architecture's d_model 64"):
+        study_variants("heads", ["2", "3"], d_model=64)
+
+
+def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch):
+    """The issue's command: two variants, one seed, two updates each, then the report and its figure."""
+    monkeypatch.chdir(tmp_path)
+    command = ["ablate", "heads", ENV_ID, "--values", "1,2", "--seeds", "0", "--budget", "1280", "--storage", "s.log"]
+    main(command)
+    main([*command, "--report", "r.json"])
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert set(report) == {"study", "env_id", "budget_steps", "metric", "variants", "command", "machine"}
+    assert report["study"] == "heads" and report["budget_steps"] == 1280
+    assert [v["label"] for v in report["variants"]] == ["1", "2"]
+    for variant in report["variants"]:
+        assert variant["seeds"] == [0] and len(variant["final"]) == 1
+        assert len(variant["curves"]) == 1 and len(variant["curves"][0]) == len(variant["steps"])
+        assert variant["steps"][-1] == 1280
+    assert (tmp_path / "r.png").stat().st_size > 10_000
+    # each point is an ordinary run folder
+    folder = tmp_path / "logs" / "ablations" / f"heads_{ENV_ID}" / "2" / "trmrl" / f"{ENV_ID}_0"
+    assert (folder / "model.zip").exists() and (folder / "meta_test.json").exists()
+    main(["evaluate", str(folder / "model.zip"), ENV_ID, "--n-tasks", "1", "--n-episodes", "1"])
+    # the grid is done: another call trains nothing
+    assert run_points(_grid(tmp_path, ["1", "2"], [0], 1280)) == 0
+
+
+def _grid(tmp_path, values, seeds, budget, heartbeat_interval=60) -> AblationStudy:
+    variants, storage, logs = study_variants("heads", values), str(tmp_path / "s.log"), tmp_path / "logs" / "ablations"
+    return AblationStudy("heads", ENV_ID, variants, seeds, budget, storage, logs, 640, heartbeat_interval)
+
+
+def test_a_killed_workers_point_resumes_from_its_checkpoint(tmp_path):
+    command = [
+        sys.executable, "-m", "sb3_trmrl", "ablate", "heads", ENV_ID, "--values", "2", "--seeds", "0", "--budget", "6400",
+        "--save-freq", "640", "--heartbeat-interval", "1", "--storage", str(tmp_path / "s.log"),
+        "--log-folder", str(tmp_path / "logs" / "ablations"),
+    ]  # fmt: skip
+    worker = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    checkpoints = tmp_path / "logs" / "ablations" / f"heads_{ENV_ID}" / "2" / "trmrl" / f"{ENV_ID}_0" / "checkpoints"
+    deadline = time.monotonic() + 120
+    while not list(checkpoints.glob("rl_model_*_steps.zip")) and time.monotonic() < deadline and worker.poll() is None:
+        time.sleep(0.05)
+    os.kill(worker.pid, signal.SIGKILL)
+    worker.wait()
+    assert list(checkpoints.glob("rl_model_*_steps.zip"))
+    time.sleep(2.5)  # past the grace period
+    assert run_points(_grid(tmp_path, ["2"], [0], 6400, heartbeat_interval=1)) == 1
+    folder = checkpoints.parent
+    assert list(folder.glob("progress_before_*.csv")), "the retry resumed from the checkpoint, not from step 0"
+    study = _grid(tmp_path, ["2"], [0], 6400).open()
+    assert [t.state.name for t in study.trials] == ["FAIL", "COMPLETE"]
+    assert study.trials[1].user_attrs["run_folder"] == str(folder)
+
+
+def test_another_grid_under_the_same_name_is_refused(tmp_path):
+    _grid(tmp_path, ["1"], [0], 640).open()
+    with pytest.raises(ValueError, match="holds another grid"):
+        AblationStudy(
+            "heads",
+            ENV_ID,
+            study_variants("heads", ["1"]),
+            [0, 1],
+            640,
+            str(tmp_path / "s.log"),
+            study_name="ablate-heads-TrMRL-PointGoal-v0-640",
+        ).open()
