@@ -55,8 +55,15 @@ __all__ = [
     "train",
 ]
 
-#: the repository's zoo configs (``zoo_configs/``)
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "zoo_configs"
+
+def _config_dir() -> Path:
+    """``zoo_configs/``: inside the installed package (a wheel), else at the top of the source tree (a checkout)."""
+    installed = Path(__file__).resolve().parent / "zoo_configs"
+    return installed if (installed / "ppo.yml").exists() else Path(__file__).resolve().parent.parent / "zoo_configs"
+
+
+#: the zoo configs: ``sb3_trmrl/zoo_configs`` in an installed wheel, ``zoo_configs/`` in a checkout
+CONFIG_DIR = _config_dir()
 ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "ppo_lstm": RecurrentPPO}
 #: method -> (zoo algo key, config file in CONFIG_DIR)
 METHODS: dict[str, tuple[str, str]] = {

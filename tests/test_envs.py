@@ -201,3 +201,46 @@ def test_ant_fall_ends_inner_episode_not_trial():
         _, _, terminated, truncated, info = env.step(np.zeros(8, dtype=np.float32))
         steps += 1
     assert terminated and steps <= 200 and len(info["episode_returns"]) == 2
+
+
+#: every id with a non-default setting of its own and one of the window's, and how to read both back
+_COPY_CASES = [
+    ("TrMRL-PointGoal-v0", {"radius": 2.0}, lambda env: env.unwrapped.radius, 2.0),
+    ("TrMRL-HalfCheetahVel-v0", {"velocity_range": (3.0, 4.0)}, lambda env: env.unwrapped.task_sampler.high, 4.0),
+    ("TrMRL-HalfCheetahDir-v0", {"ctrl_cost_weight": 0.1}, lambda env: env.unwrapped._ctrl_cost_weight, 0.1),
+    ("TrMRL-AntDir-v0", {"direction_mode": "angle"}, lambda env: env.unwrapped.direction_mode, "angle"),
+    ("TrMRL-ML1-Reach-v0", {"benchmark_seed": 3}, lambda env: env.unwrapped.benchmark_seed, 3),
+    ("TrMRL-ML1-Reach-Fresh-v0", {}, lambda env: env.unwrapped.train_goals, "fresh"),
+    ("TrMRL-ML1-Push-v0", {}, lambda env: env.unwrapped.task_name, "push-v3"),
+    ("TrMRL-ML1-PickPlace-v0", {}, lambda env: env.unwrapped.task_name, "pick-place-v3"),
+    ("TrMRL-ML1-v0", {"task_name": "door-open-v3"}, lambda env: env.unwrapped.task_name, "door-open-v3"),
+    ("TrMRL-ML45-v0", {"benchmark_seed": 1}, lambda env: env.unwrapped.benchmark_seed, 1),
+]
+
+
+def _copy_marks(env_id: str) -> list:
+    if env_id in MUJOCO_IDS:
+        return [pytest.mark.mujoco]
+    return [pytest.mark.metaworld] if "ML" in env_id else []
+
+
+@pytest.mark.parametrize(
+    ("env_id", "kwargs", "setting", "expected"),
+    [pytest.param(*case, marks=_copy_marks(case[0]), id=case[0]) for case in _COPY_CASES],
+)
+def test_every_id_pickles_and_deep_copies_with_its_settings(env_id, kwargs, setting, expected):
+    import copy
+    import pickle
+
+    if "ML" in env_id:
+        pytest.importorskip("metaworld")
+    env = gym.make(env_id, n_transitions=3, **kwargs)
+    assert {case[0] for case in _COPY_CASES} == EXPECTED_IDS
+    for clone in (pickle.loads(pickle.dumps(env)), copy.deepcopy(env)):
+        assert setting(clone) == expected
+        assert clone.observation_space[TRANSITIONS_KEY].shape[0] == 3
+        obs, _ = clone.reset(seed=0)
+        assert clone.observation_space.contains(obs)
+        clone.step(clone.action_space.sample())
+        clone.close()
+    env.close()

@@ -19,6 +19,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import EzPickle
 
 try:
     import metaworld
@@ -59,15 +60,20 @@ def _description(task: Any, split: str, task_index: int | None) -> dict[str, Any
     return {"task_name": task.env_name, "split": split, "task_index": task_index, "rand_vec": [float(v) for v in rand_vec]}
 
 
+class _Describe:
+    """A task's description by its split and index in the lists (a class, not a closure, so that it pickles)."""
+
+    def __init__(self, splits: dict[str, list[Any]]) -> None:
+        self.index = {task.data: (split, k) for split, tasks in splits.items() for k, task in enumerate(tasks)}
+
+    def __call__(self, task: Any) -> dict[str, Any]:
+        return _description(task, *self.index[task.data])
+
+
 def _task_sampler(benchmark: metaworld.Benchmark) -> ListTaskSampler:
     """The train / test task lists of ``benchmark``; a task is described by its class, split, index and ``rand_vec``."""
     splits = {"train": benchmark.train_tasks, "test": benchmark.test_tasks}
-    index = {task.data: (split, k) for split, tasks in splits.items() for k, task in enumerate(tasks)}
-
-    def describe(task: Any) -> dict[str, Any]:
-        return _description(task, *index[task.data])
-
-    return ListTaskSampler(splits["train"], splits["test"], describe)
+    return ListTaskSampler(splits["train"], splits["test"], _Describe(splits))
 
 
 class FreshGoalTaskSampler(TaskSampler):
@@ -117,7 +123,7 @@ class FreshGoalTaskSampler(TaskSampler):
         self._drawer.close()
 
 
-class _MetaWorldEnv(gym.Env):
+class _MetaWorldEnv(gym.Env, EzPickle):
     """
     Shared part of the ML1 and ML45 envs: a float32 view of the current MetaWorld env, seeded by ``reset(seed=...)``.
 
@@ -224,10 +230,12 @@ class MetaWorldML1Env(_MetaWorldEnv):
             hint = " Pass one, e.g. gym.make('TrMRL-ML1-v0', task_name='reach-v3')." if task_name is None else ""
             raise ValueError(f"Unknown ML1 task_name {task_name!r}; expected one of {ML1_TASK_NAMES!r}.{hint}")
         check_choice("train_goals", train_goals, TRAIN_GOALS)
-        self.task_name, self.train_goals = task_name, train_goals
-        benchmark = get_benchmark(task_name, int(benchmark_seed))
+        self.task_name, self.train_goals, self.benchmark_seed = task_name, train_goals, int(benchmark_seed)
+        benchmark = get_benchmark(task_name, self.benchmark_seed)
         sampler = FreshGoalTaskSampler(benchmark) if train_goals == "fresh" else None
         super().__init__(benchmark, render_mode, sampler)
+        # pickle / deepcopy rebuild the env from its own arguments (MetaWorld's envs and benchmarks are not picklable)
+        EzPickle.__init__(self, task_name, benchmark_seed, render_mode, train_goals)
 
 
 class MetaWorldML45Env(_MetaWorldEnv):
@@ -242,4 +250,6 @@ class MetaWorldML45Env(_MetaWorldEnv):
     """
 
     def __init__(self, benchmark_seed: int = 0, render_mode: str | None = None) -> None:
-        super().__init__(get_benchmark("ML45", int(benchmark_seed)), render_mode)
+        self.benchmark_seed = int(benchmark_seed)
+        super().__init__(get_benchmark("ML45", self.benchmark_seed), render_mode)
+        EzPickle.__init__(self, benchmark_seed, render_mode)  # pickle / deepcopy rebuild it from its arguments

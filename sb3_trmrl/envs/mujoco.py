@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from gymnasium.utils import EzPickle
 
 try:
     from gymnasium.envs.mujoco.ant_v5 import AntEnv
@@ -44,6 +45,7 @@ class HalfCheetahVelEnv(HalfCheetahEnv):
         self.task_sampler = ContinuousTaskSampler("goal_velocity", velocity_range[0], velocity_range[1], n_test_tasks)
         kwargs.setdefault("ctrl_cost_weight", 0.05)
         super().__init__(**kwargs)
+        EzPickle.__init__(self, velocity_range, n_test_tasks, **kwargs)  # pickle / deepcopy: this class's arguments
         self._goal_velocity = float(np.mean(velocity_range))
 
     def set_task(self, task: float) -> None:
@@ -67,6 +69,7 @@ class HalfCheetahDirEnv(HalfCheetahEnv):
         self.task_sampler = DiscreteTaskSampler("direction", (-1.0, 1.0))
         kwargs.setdefault("ctrl_cost_weight", 0.05)
         super().__init__(**kwargs)
+        EzPickle.__init__(self, **kwargs)  # pickle / deepcopy: this class's arguments, not HalfCheetahEnv's
         self._direction = 1.0
 
     def set_task(self, task: float) -> None:
@@ -98,12 +101,11 @@ class AntDirEnv(AntEnv):
         self.task_sampler = DiscreteTaskSampler("direction", (-1.0, 1.0))
         kwargs.setdefault("include_cfrc_ext_in_observation", False)
         super().__init__(**kwargs)
+        EzPickle.__init__(self, direction_mode, **kwargs)  # pickle / deepcopy: this class's arguments
         self._target = np.array([1.0, 0.0])
-        self._direction = 1.0
 
     def set_task(self, task: float) -> None:
         """:param task: direction ±1 (or angle ±1 rad with ``direction_mode="angle"``)"""
-        self._direction = float(task)
         if self.direction_mode == "angle":
             self._target = np.array([np.cos(task), np.sin(task)])
         else:
