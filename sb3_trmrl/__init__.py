@@ -3,12 +3,13 @@
 import os
 import sys
 
-from sb3_trmrl.envs import ENV_IDS, make_trial_env, register_envs
+from sb3_trmrl.envs import ENV_IDS, make_trial_env, register_envs, register_meta_task
+from sb3_trmrl.envs.tasks import ContinuousTaskSampler, DiscreteTaskSampler, ListTaskSampler, MetaTaskEnv, TaskSampler
 from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalCallback, MetaEvalResult, MetaTestProtocol, evaluate_meta
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout
 from sb3_trmrl.policies import PRESETS, TrMRLPolicy, register_policy_alias
 from sb3_trmrl.torch_layers import TrMRLExtractor
-from sb3_trmrl.wrappers import CurrentTokenWrapper, TransitionWindowWrapper, TrialWrapper
+from sb3_trmrl.wrappers import CurrentTokenWrapper, TransitionWindowWrapper, TrialWrapper, make_meta_env
 
 with open(os.path.join(os.path.dirname(__file__), "version.txt")) as file_handler:
     __version__ = file_handler.read().strip()
@@ -26,10 +27,15 @@ __all__ = [
     "META_TEST_PROTOCOLS",
     "PRESETS",
     "TRANSITIONS_KEY",
+    "ContinuousTaskSampler",
     "CurrentTokenWrapper",
+    "DiscreteTaskSampler",
+    "ListTaskSampler",
     "MetaEvalCallback",
     "MetaEvalResult",
+    "MetaTaskEnv",
     "MetaTestProtocol",
+    "TaskSampler",
     "TrMRLExtractor",
     "TrMRLPolicy",
     "TransitionLayout",
@@ -37,5 +43,7 @@ __all__ = [
     "TrialWrapper",
     "__version__",
     "evaluate_meta",
+    "make_meta_env",
     "make_trial_env",
+    "register_meta_task",
 ]

@@ -17,6 +17,7 @@ from torch import nn
 
 from sb3_trmrl.envs.tasks import check_choice
 from sb3_trmrl.layout import check_window_space
+from sb3_trmrl.schedules import lr_scaled
 from sb3_trmrl.torch_layers import CurrentTokenExtractor, TrMRLExtractor
 
 __all__ = ["PRESETS", "VALUE_FUNCTIONS", "TrMRLHeads", "TrMRLPolicy", "register_policy_alias"]
@@ -101,6 +102,10 @@ class TrMRLPolicy(ActorCriticPolicy):
     :param init_std: initial policy std (paper: 0.2 HalfCheetahVel, 0.5 Dir/Ant, 1.0 MetaWorld)
     :param value_function: one of :data:`VALUE_FUNCTIONS`
     :param output_weights_scale: Xavier gain of the action output layer (paper: 1.0, 0.01 for Ant and MetaWorld)
+    :param value_lr_scale: the value function's learning rate over the policy's (paper: 2.5e-4 / 3e-5 on
+        HalfCheetahVel, 1 elsewhere): its own parameters (value MLP and output, and its transformer with
+        ``value_function="separate"``) learn at that multiple of SB3's rate (:func:`sb3_trmrl.schedules.lr_scaled`);
+        a shared transformer learns at the policy's rate
     :param kwargs: other ``ActorCriticPolicy`` arguments (optimizer_class, optimizer_kwargs, ...)
     """
 
@@ -122,6 +127,7 @@ class TrMRLPolicy(ActorCriticPolicy):
         init_std: float = 1.0,
         value_function: str = "current_token",
         output_weights_scale: float = 1.0,
+        value_lr_scale: float = 1.0,
         **kwargs: Any,
     ) -> None:
         check_window_space(observation_space)
@@ -131,6 +137,9 @@ class TrMRLPolicy(ActorCriticPolicy):
         check_choice("value_function", value_function, VALUE_FUNCTIONS)
         if not init_std > 0:
             raise ValueError(f"init_std must be > 0, got {init_std!r}")
+        if not value_lr_scale > 0:
+            raise ValueError(f"value_lr_scale must be > 0, got {value_lr_scale!r}")
+        self.value_lr_scale = float(value_lr_scale)
         for owned in ("features_extractor_class", "features_extractor_kwargs", "share_features_extractor", "log_std_init"):
             if kwargs.pop(owned, None) is not None:
                 raise ValueError(
@@ -182,6 +191,19 @@ class TrMRLPolicy(ActorCriticPolicy):
                 module.apply(partial(self.init_weights, gain=gain))
         else:
             self._xavier_heads()
+        if self.value_lr_scale != 1.0:
+            self._value_lr_optimizer(lr_schedule)
+
+    def _value_lr_optimizer(self, lr_schedule: Schedule) -> None:
+        """Two parameter groups, the value function's with ``lr_scale`` = ``value_lr_scale``."""
+        value_modules: list[nn.Module] = [self.mlp_extractor.value_net, self.value_net]  # type: ignore[list-item]
+        if self.value_function == "separate":
+            value_modules.append(self.vf_features_extractor)
+        value_ids = {id(p) for module in value_modules for p in module.parameters()}
+        value = [p for p in self.parameters() if id(p) in value_ids]
+        rest = [p for p in self.parameters() if id(p) not in value_ids]
+        groups = [{"params": rest}, {"params": value, "lr_scale": self.value_lr_scale}]
+        self.optimizer = lr_scaled(self.optimizer_class)(groups, lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg,arg-type]
 
     @th.no_grad()
     def _xavier_heads(self) -> None:
@@ -203,6 +225,7 @@ class TrMRLPolicy(ActorCriticPolicy):
             init_std=self.init_std,
             value_function=self.value_function,
             output_weights_scale=self.output_weights_scale,
+            value_lr_scale=self.value_lr_scale,
         )
         return data
 

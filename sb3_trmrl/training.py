@@ -28,6 +28,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from torch import nn
@@ -43,6 +44,7 @@ from sb3_trmrl.checkpoints import (
 from sb3_trmrl.envs.tasks import check_choice
 from sb3_trmrl.evaluation import META_EVAL_LOG, MetaEvalCallback, check_env_id
 from sb3_trmrl.run_folders import RunFolderLock, claim_new_run_folder, numbered_run_folders
+from sb3_trmrl.schedules import GeometricDecaySchedule
 
 __all__ = [
     "ALGOS",
@@ -122,9 +124,15 @@ def _import_class(path: str) -> Any:
 
 
 def _schedule(value: Any) -> Any:
-    """RL-Zoo schedule syntax: ``lin_3e-4`` is a linear decay to 0, a number is a constant, a callable is kept."""
+    """
+    RL-Zoo schedule syntax: ``lin_3e-4`` is a linear decay to 0, a number is a constant, a callable is kept; and the
+    paper's geometric decay, ``decay_<lr>_<factor>_<start>_<end>_<iterations>``
+    (:class:`~sb3_trmrl.schedules.GeometricDecaySchedule`).
+    """
     if callable(value):
         return value
+    if isinstance(value, str) and value.startswith("decay_"):
+        return GeometricDecaySchedule.from_string(value)
     if isinstance(value, str):
         kind, _, initial = value.partition("_")
         try:
@@ -132,7 +140,10 @@ def _schedule(value: Any) -> Any:
         except ValueError:
             start = None
         if kind != "lin" or start is None:
-            raise ValueError(f"Unknown schedule {value!r}; use 'lin_<float>' (e.g. 'lin_3e-4') or a number")
+            raise ValueError(
+                f"Unknown schedule {value!r}; use 'lin_<float>' (e.g. 'lin_3e-4'), a number or"
+                " 'decay_<lr>_<factor>_<start>_<end>_<iterations>'"
+            )
         return LinearSchedule(start, 0.0, 1.0)
     try:
         return ConstantSchedule(float(value))
@@ -551,7 +562,7 @@ def train(
         }
         checkpoints, callbacks = _make_callbacks(start, model.n_envs, save_freq, max_time_s, meta_eval, verbose)
         model.learn(
-            max(start.total - model.num_timesteps, 0),
+            _steps_to_learn(model, start.total),
             callback=CallbackList(callbacks),
             reset_num_timesteps=start.checkpoint is None,
             progress_bar=progress_bar,
@@ -560,6 +571,19 @@ def train(
     finally:
         start.lock.release()
     return model, start.run
+
+
+def _steps_to_learn(model: BaseAlgorithm, total: int) -> int:
+    """
+    The steps left to ``total``, rounded up to whole rollouts for an on-policy algorithm: it trains that many anyway
+    (a rollout is never cut), and the progress bar then ends at its total.
+    """
+    remaining = max(total - model.num_timesteps, 0)
+    rollout = getattr(model, "n_steps", None)
+    if not isinstance(model, OnPolicyAlgorithm) or not isinstance(rollout, int):
+        return remaining
+    per_update = rollout * model.n_envs
+    return -(-remaining // per_update) * per_update
 
 
 def _finish(model: BaseAlgorithm, run: Run, total: int, checkpoints: CheckpointAfterUpdateCallback, verbose: int) -> None:

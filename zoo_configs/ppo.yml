@@ -5,7 +5,7 @@
 # paper's sampler does, except TrMRL-ML1-Reach-Fresh-v0 (ten one-episode trials). Budgets and what each entry was checked on: README, "Zoo configs".
 # The paper's own settings, mapped as closely as stock PPO allows, are in ppo_paper.yml.
 
-TrMRL-PointGoal-v0:
+TrMRL-PointGoal-v0:       # the main job (make main): beats the memoryless bound in every seed measured (README)
   policy: TrMRLPolicy
   n_envs: 8
   n_timesteps: !!float 2e5
@@ -15,7 +15,9 @@ TrMRL-PointGoal-v0:
   learning_rate: !!float 3e-4
   gamma: 0.95
   gae_lambda: 0.95
-  policy_kwargs: "dict(preset='cpu', init_std=0.5)"
+  # value_function='shared': the value head reads the transformer (a value of the current token alone cannot tell
+  # how far the hidden goal is); benchmarks/results/README.md, PointGoal
+  policy_kwargs: "dict(preset='cpu', init_std=0.5, value_function='shared')"
 
 TrMRL-HalfCheetahVel-v0: &cheetah
   policy: TrMRLPolicy

@@ -1,5 +1,5 @@
-# The paper's hyper-parameters (official code's README commands; shared/reference/trmrl-method.md §3.2),
-# mapped onto stock SB3 PPO as closely as it allows. One PPO iteration = meta_batch_size trials
+# The paper's hyper-parameters (the README commands of the official repository, luckeciano/transformers-metarl,
+# branch trmrl-torch), mapped onto stock SB3 PPO as closely as it allows. One PPO iteration = meta_batch_size trials
 # (n_envs = meta_batch_size, n_steps = trial length), as in the paper's sampler.
 #
 # What stock PPO cannot map (kept as close as possible, listed in the README's deviations):
@@ -20,24 +20,26 @@ TrMRL-HalfCheetahVel-v0: &cheetah
   n_steps: 400             # one trial: 2 episodes x 200 steps
   batch_size: 256
   n_epochs: 10
-  learning_rate: !!float 3e-5
+  learning_rate: decay_3e-5_0.1_100_750_2500   # x0.1 over iterations 100-750 of 2500
   gamma: 0.9
   gae_lambda: 0.8
   clip_range: 0.1
   ent_coef: 0.0
   normalize_advantage: false
   max_grad_norm: .inf
-  policy_kwargs: "dict(preset='paper_mujoco', init_std=0.2, value_function='current_token', output_weights_scale=1.0, optimizer_class=th.optim.AdamW, optimizer_kwargs=dict(weight_decay=0.01, eps=1e-8))"
+  policy_kwargs: "dict(preset='paper_mujoco', init_std=0.2, value_function='current_token', output_weights_scale=1.0, value_lr_scale=2.5e-4 / 3e-5, optimizer_class=th.optim.AdamW, optimizer_kwargs=dict(weight_decay=0.01, eps=1e-8))"
 
 TrMRL-HalfCheetahDir-v0:
   <<: *cheetah
   n_timesteps: !!float 4e7 # 5000 iterations
+  learning_rate: decay_3e-5_1e-4_100_3700_5000  # x1e-4 over iterations 100-3700
   clip_range: 0.2
   policy_kwargs: "dict(preset='paper_mujoco', init_std=0.5, value_function='shared', output_weights_scale=1.0, optimizer_class=th.optim.AdamW, optimizer_kwargs=dict(weight_decay=0.01, eps=1e-8))"
 
 TrMRL-AntDir-v0:
   <<: *cheetah
   n_timesteps: !!float 4e7
+  learning_rate: decay_3e-5_1e-4_500_3500_5000  # x1e-4 over iterations 500-3500
   gamma: 0.92
   clip_range: 0.2
   env_kwargs:

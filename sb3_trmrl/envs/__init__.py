@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -10,7 +11,7 @@ from gymnasium.envs.registration import load_env_creator
 from sb3_trmrl.envs.tasks import SPLITS, check_choice, check_positive_int
 from sb3_trmrl.wrappers import MEMORY_MODES, TRIAL_ENDS, TransitionWindowWrapper, make_meta_env
 
-__all__ = ["ENV_IDS", "make_trial_env", "register_envs"]
+__all__ = ["ENV_IDS", "make_trial_env", "register_envs", "register_meta_task"]
 
 _MUJOCO = {"episodes_per_trial": 2, "episode_length": 200}
 _METAWORLD = {"episodes_per_trial": 10, "episode_length": 500}
@@ -40,7 +41,7 @@ ENV_IDS: dict[str, tuple[str, dict[str, Any]]] = {
 
 
 def make_trial_env(
-    env_class: str,
+    env_class: str | Callable[..., gym.Env],
     n_transitions: int = 5,
     memory: str = "episode",
     episodes_per_trial: int = 2,
@@ -59,7 +60,8 @@ def make_trial_env(
     >>> env.observation_space["transitions"].shape
     (3, 6)
 
-    :param env_class: ``"module:Class"`` of the meta-task env (see :class:`sb3_trmrl.envs.tasks.MetaTaskEnv`)
+    :param env_class: the meta-task env (see :class:`sb3_trmrl.envs.tasks.MetaTaskEnv`): its class or factory, or
+        ``"module:Class"``
     :param n_transitions: window length N (paper: 5)
     :param memory: ``"episode"`` (window cleared at each inner episode, the paper's code) or ``"trial"``
     :param episodes_per_trial: inner episodes per trial K (paper: 2 MuJoCo, 10 MetaWorld)
@@ -76,8 +78,33 @@ def make_trial_env(
     check_choice("memory", memory, MEMORY_MODES)
     check_choice("split", split, SPLITS)
     check_choice("trial_end", trial_end, TRIAL_ENDS)
-    env: gym.Env = load_env_creator(env_class)(**env_kwargs)  # type: ignore[assignment]
+    creator = load_env_creator(env_class) if isinstance(env_class, str) else env_class
+    env: gym.Env = creator(**env_kwargs)  # type: ignore[assignment]
     return make_meta_env(env, episodes_per_trial, episode_length, n_transitions, memory, split, task_index, trial_end)
+
+
+def register_meta_task(
+    env_id: str,
+    env_class: str | Callable[..., gym.Env],
+    episodes_per_trial: int = 2,
+    episode_length: int | None = 200,
+    **kwargs: Any,
+) -> None:
+    """
+    Register a task family of your own as a gymnasium id whose episodes are trials with TrMRL's window
+    observation, as the ``TrMRL-*`` ids are: ``gym.make(env_id)``, ``make_vec_env(env_id)``, ``PPO("TrMRLPolicy",
+    ...)``, ``evaluate_meta(model, env_id)`` and the zoo then work on it (``docs/custom_tasks.md``).
+
+    :param env_id: the new id
+    :param env_class: a :class:`~sb3_trmrl.envs.tasks.MetaTaskEnv` (``task_sampler`` + ``set_task``): its class or
+        factory, or ``"module:Class"`` (the form ``SubprocVecEnv`` workers can import)
+    :param episodes_per_trial: inner episodes per trial
+    :param episode_length: inner episode length
+    :param kwargs: more defaults of :func:`make_trial_env` (``n_transitions``, ``memory``) or of the env class
+    """
+    check_positive_int("episodes_per_trial", episodes_per_trial)
+    kwargs = {"env_class": env_class, "episodes_per_trial": episodes_per_trial, "episode_length": episode_length, **kwargs}
+    gym.register(env_id, entry_point="sb3_trmrl.envs:make_trial_env", kwargs=kwargs)
 
 
 def register_envs() -> None:
