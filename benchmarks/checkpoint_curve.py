@@ -25,10 +25,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from sb3_trmrl.envs.tasks import SPLITS
 from sb3_trmrl.evaluation import evaluate_meta
 from sb3_trmrl.plots import pyplot, set_env_steps_axis
 from sb3_trmrl.training import Run
+from sb3_trmrl.utils import SPLITS
 
 
 def checkpoints(folder: Path, from_steps: int = 0, to_steps: int | None = None) -> list[tuple[int, Path]]:

@@ -24,8 +24,8 @@ import optuna
 import torch as th
 from optuna.trial import FrozenTrial, TrialState
 
-from sb3_trmrl.envs.tasks import check_choice
 from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, make_storage, record_worker, retry_callback
+from sb3_trmrl.utils import check_choice
 
 __all__ = ["STUDIES", "AblationStudy", "Variant", "main", "report", "run_points", "study_variants"]
 

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_trmrl.envs.tasks import SPLITS
+from sb3_trmrl.utils import SPLITS
 
 __all__ = ["main"]
 

@@ -19,7 +19,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize, unwrap_vec_normalize
 
-from sb3_trmrl.envs.tasks import SPLITS, check_choice, check_positive_int
+from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int
 
 __all__ = [
     "META_EVAL_LOG",

@@ -20,8 +20,8 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_trmrl.envs.tasks import check_choice, check_positive_int
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, check_window_space
+from sb3_trmrl.utils import check_choice, check_positive_int
 
 __all__ = ["METAWORLD_PROTOCOLS", "MetaWorldAgent", "evaluate_metaworld"]
 

@@ -15,10 +15,10 @@ from stable_baselines3.common.torch_layers import create_mlp
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
-from sb3_trmrl.envs.tasks import check_choice
 from sb3_trmrl.layout import check_window_space
 from sb3_trmrl.schedules import lr_scaled
 from sb3_trmrl.torch_layers import CurrentTokenExtractor, TrMRLExtractor
+from sb3_trmrl.utils import check_choice
 
 __all__ = ["PRESETS", "VALUE_FUNCTIONS", "TrMRLHeads", "TrMRLPolicy", "register_policy_alias"]
 

@@ -10,9 +10,9 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from sb3_trmrl.envs.tasks import check_choice, check_positive_int
 from sb3_trmrl.init import standard_init_, tfixup_init_
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, check_window_space
+from sb3_trmrl.utils import check_choice, check_positive_int
 
 __all__ = [
     "LAYER_NORMS",

@@ -41,10 +41,10 @@ from sb3_trmrl.checkpoints import (
     save_normalization_atomically,
     write_atomically,
 )
-from sb3_trmrl.envs.tasks import check_choice
 from sb3_trmrl.evaluation import META_EVAL_LOG, MetaEvalCallback, check_env_id
 from sb3_trmrl.run_folders import RunFolderLock, claim_new_run_folder, numbered_run_folders
 from sb3_trmrl.schedules import GeometricDecaySchedule
+from sb3_trmrl.utils import check_choice
 
 __all__ = [
     "ALGOS",

@@ -14,8 +14,8 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
-from sb3_trmrl.envs.tasks import SPLITS, check_choice, check_positive_int
 from sb3_trmrl.evaluation import _frozen_normalization, check_env_id, spread_indices
+from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int
 
 __all__ = ["record_trial"]
 

@@ -9,8 +9,9 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 
-from sb3_trmrl.envs.tasks import SPLITS, MetaTaskEnv, check_choice, check_positive_int
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout, current_token
+from sb3_trmrl.tasks import MetaTaskEnv
+from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int
 
 __all__ = [
     "MEMORY_MODES",
@@ -43,7 +44,7 @@ class TrialWrapper(gym.Wrapper):
     reports ``info["success"]`` (MetaWorld), ``episode_successes`` and ``is_success`` (success of the last
     inner episode, which SB3 logs as ``rollout/success_rate``).
 
-    :param env: a meta-task env (see :class:`sb3_trmrl.envs.tasks.MetaTaskEnv`)
+    :param env: a meta-task env (see :class:`sb3_trmrl.tasks.MetaTaskEnv`)
     :param episodes_per_trial: inner episodes per trial (K)
     :param episode_length: length of an inner episode (None: only the inner env decides)
     :param split: ``"train"`` or ``"test"`` task set

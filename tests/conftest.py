@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from sb3_trmrl.envs.tasks import ContinuousTaskSampler
+from sb3_trmrl.tasks import ContinuousTaskSampler
 
 
 class StubTaskEnv(gym.Env):

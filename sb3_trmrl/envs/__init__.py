@@ -8,7 +8,7 @@ from typing import Any
 import gymnasium as gym
 from gymnasium.envs.registration import load_env_creator
 
-from sb3_trmrl.envs.tasks import SPLITS, check_choice, check_positive_int
+from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int
 from sb3_trmrl.wrappers import MEMORY_MODES, TRIAL_ENDS, TransitionWindowWrapper, make_meta_env
 
 __all__ = ["ENV_IDS", "make_trial_env", "register_envs", "register_meta_task"]
@@ -60,7 +60,7 @@ def make_trial_env(
     >>> env.observation_space["transitions"].shape
     (3, 6)
 
-    :param env_class: the meta-task env (see :class:`sb3_trmrl.envs.tasks.MetaTaskEnv`): its class or factory, or
+    :param env_class: the meta-task env (see :class:`sb3_trmrl.tasks.MetaTaskEnv`): its class or factory, or
         ``"module:Class"``
     :param n_transitions: window length N (paper: 5)
     :param memory: ``"episode"`` (window cleared at each inner episode, the paper's code) or ``"trial"``
@@ -96,7 +96,7 @@ def register_meta_task(
     ...)``, ``evaluate_meta(model, env_id)`` and the zoo then work on it (``docs/custom_tasks.md``).
 
     :param env_id: the new id
-    :param env_class: a :class:`~sb3_trmrl.envs.tasks.MetaTaskEnv` (``task_sampler`` + ``set_task``): its class or
+    :param env_class: a :class:`~sb3_trmrl.tasks.MetaTaskEnv` (``task_sampler`` + ``set_task``): its class or
         factory, or ``"module:Class"`` (the form ``SubprocVecEnv`` workers can import)
     :param episodes_per_trial: inner episodes per trial
     :param episode_length: inner episode length

@@ -29,7 +29,8 @@ except ImportError as error:  # pragma: no cover - depends on the installed extr
         "The TrMRL MetaWorld envs need MetaWorld: pip install 'sb3_trmrl[metaworld]' (metaworld==3.1.1 with mujoco==3.3.0)"
     ) from error
 
-from sb3_trmrl.envs.tasks import SPLITS, ListTaskSampler, TaskSampler, check_choice
+from sb3_trmrl.tasks import ListTaskSampler, TaskSampler
+from sb3_trmrl.utils import SPLITS, check_choice
 
 __all__ = ["ML1_TASK_NAMES", "TRAIN_GOALS", "FreshGoalTaskSampler", "MetaWorldML1Env", "MetaWorldML45Env", "get_benchmark"]
 

@@ -18,7 +18,8 @@ try:
 except ImportError as error:  # pragma: no cover - depends on the installed extras
     raise ImportError("The TrMRL MuJoCo envs need MuJoCo: pip install 'sb3_trmrl[mujoco]' (mujoco==3.3.0)") from error
 
-from sb3_trmrl.envs.tasks import ContinuousTaskSampler, DiscreteTaskSampler, check_choice
+from sb3_trmrl.tasks import ContinuousTaskSampler, DiscreteTaskSampler
+from sb3_trmrl.utils import check_choice
 
 __all__ = [
     "ANT_DIRECTION_MODES",

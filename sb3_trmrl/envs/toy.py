@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from sb3_trmrl.envs.tasks import ContinuousTaskSampler
+from sb3_trmrl.tasks import ContinuousTaskSampler
 
 __all__ = ["PointGoalEnv", "memoryless_return_bound"]
 

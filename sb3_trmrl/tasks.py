@@ -8,42 +8,9 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = [
-    "SPLITS",
-    "ContinuousTaskSampler",
-    "DiscreteTaskSampler",
-    "ListTaskSampler",
-    "MetaTaskEnv",
-    "TaskSampler",
-    "check_choice",
-    "check_positive_int",
-]
+from sb3_trmrl.utils import SPLITS, check_choice
 
-SPLITS = ("train", "test")
-
-
-def check_choice(name: str, value: Any, allowed: Sequence[Any]) -> None:
-    """
-    Raise a ``ValueError`` naming ``value`` and the allowed ones when ``value`` is not in ``allowed``.
-
-    :param name: argument name, for the message
-    :param value: the value given
-    :param allowed: the allowed values
-    """
-    if value not in allowed:
-        raise ValueError(f"Unknown {name} {value!r}; expected one of {list(allowed)!r}")
-
-
-def check_positive_int(name: str, value: Any) -> int:
-    """
-    Return ``value`` as an int, or raise a ``ValueError`` naming it when it is not an int >= 1.
-
-    :param name: argument name, for the message
-    :param value: the value given
-    """
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-        raise ValueError(f"{name} must be an int >= 1, got {value!r}")
-    return int(value)
+__all__ = ["ContinuousTaskSampler", "DiscreteTaskSampler", "ListTaskSampler", "MetaTaskEnv", "TaskSampler"]
 
 
 class TaskSampler(ABC):

@@ -1,0 +1,37 @@
+"""Validators of user input and the split names, as SB3's ``common/utils.py``: nothing else belongs here."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+__all__ = ["SPLITS", "check_choice", "check_positive_int"]
+
+#: the task splits: training distribution and fixed held-out tasks
+SPLITS = ("train", "test")
+
+
+def check_choice(name: str, value: Any, allowed: Sequence[Any]) -> None:
+    """
+    Raise a ``ValueError`` naming ``value`` and the allowed ones when ``value`` is not in ``allowed``.
+
+    :param name: argument name, for the message
+    :param value: the value given
+    :param allowed: the allowed values
+    """
+    if value not in allowed:
+        raise ValueError(f"Unknown {name} {value!r}; expected one of {list(allowed)!r}")
+
+
+def check_positive_int(name: str, value: Any) -> int:
+    """
+    Return ``value`` as an int, or raise a ``ValueError`` naming it when it is not an int >= 1.
+
+    :param name: argument name, for the message
+    :param value: the value given
+    """
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+    return int(value)
