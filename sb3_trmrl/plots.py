@@ -164,8 +164,10 @@ def plot_learning_curve(
                 axis.fill_between(grid, values.min(axis=0), values.max(axis=0), color=line.get_color(), alpha=0.2)
     if bound is not None:
         test_axis.axhline(bound, color="k", linestyle="--", label=f"memoryless bound ({bound:.2f})")
-    train_axis.set(title="Training (train tasks)", ylabel="return per trial")
-    test_axis.set(title=meta_eval_title(runs), ylabel="mean return per episode")
+    several = len(labels) > len(set(labels))
+    band = "\nline: mean over seeds, band: min-max" if several else ""
+    train_axis.set(title="Training (train tasks)" + band, ylabel="return per trial")
+    test_axis.set(title=meta_eval_title(runs) + band, ylabel="mean return per episode")
     for axis in (train_axis, test_axis):
         set_env_steps_axis(axis)
         axis.grid(alpha=0.3)

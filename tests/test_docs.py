@@ -8,7 +8,9 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCS = ("README.md", "benchmarks/results/README.md")
+DOCS = ("README.md", "benchmarks/results/README.md", *(str(p.relative_to(ROOT)) for p in sorted((ROOT / "docs").glob("*.md"))))
+#: words of a lab notebook, not of docs about what the project is
+NARRATION = re.compile(r"\bsessions?\b|in progress|no result yet|in the last check|shared/reference", re.IGNORECASE)
 
 
 def expand_braces(pattern: str) -> list[str]:
@@ -54,13 +56,31 @@ def test_github_anchor() -> None:
     assert github_anchor("Quick start: the two commands") == "quick-start-the-two-commands"
 
 
+@pytest.mark.parametrize("doc", [*DOCS, "CHANGELOG.md"])
+def test_docs_do_not_narrate_status_or_cite_outside_files(doc: str) -> None:
+    found = [
+        (k + 1, m.group(0)) for k, line in enumerate((ROOT / doc).read_text().splitlines()) for m in NARRATION.finditer(line)
+    ]
+    assert not found, f"{doc}: status narration or a citation outside the repository at (line, text) {found}"
+
+
+def test_code_does_not_cite_files_outside_the_repository() -> None:
+    files = [*ROOT.glob("sb3_trmrl/**/*.py"), *ROOT.glob("benchmarks/**/*.py"), *ROOT.glob("zoo_configs/*.yml")]
+    citing = [str(path.relative_to(ROOT)) for path in files if "shared/reference" in path.read_text()]
+    assert not citing, f"these files cite shared/reference, which is not in the repository: {citing}"
+
+
+def test_readme_is_short() -> None:
+    assert len((ROOT / "README.md").read_bytes()) <= 12_500
+
+
 @pytest.mark.parametrize("doc", DOCS)
 def test_links_in_docs_resolve(doc: str) -> None:
     path = ROOT / doc
     text = path.read_text()
     anchors = {github_anchor(heading) for heading in re.findall(r"^#+ (.+)$", text, flags=re.MULTILINE)}
     links = re.findall(r"\]\(([^)\s]+)\)", text)
-    assert links, f"{doc} has no links to check"
+    assert links or doc.startswith("docs/"), f"{doc} has no links to check"
     broken = []
     for link in links:
         target, _, anchor = link.partition("#")
@@ -99,6 +119,6 @@ def test_table_row_widths() -> None:
 @pytest.mark.parametrize("doc", DOCS)
 def test_table_rows_match_their_header(doc: str) -> None:
     rows = table_row_widths((ROOT / doc).read_text())
-    assert rows, f"{doc} has no tables to check"
+    assert rows or doc.startswith("docs/"), f"{doc} has no tables to check"
     wrong = [(line, cells, header) for line, cells, header in rows if cells != header]
     assert not wrong, f"{doc}: rows (line, cells, header cells) whose width differs from their header: {wrong}"

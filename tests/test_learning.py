@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from stable_baselines3 import PPO
@@ -43,3 +45,15 @@ def test_trmrl_beats_memoryless_on_point_goal(tmp_path):
     assert trmrl_return > bound + 5.0
     assert trmrl_return > mlp_return + 5.0
     assert np.isfinite(trmrl_return)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_main_job_beats_the_memoryless_bound(tmp_path, seed):
+    """``make main``'s training and meta-test (README: every seed measured beats the bound by more than 3.9)."""
+    from sb3_trmrl.cli import main
+
+    main(["main", "--seed", str(seed), "--log-folder", str(tmp_path), "--eval-freq", "0"])
+    result = json.loads((tmp_path / "trmrl" / f"{ENV_ID}_{seed}" / "meta_test.json").read_text())
+    bound = memoryless_return_bound(episodes_per_trial=1)
+    assert min(result["returns_per_episode"]) > bound + 2.0, (result["returns_per_episode"], bound)

@@ -1,7 +1,7 @@
 """MetaWorld ML1 and ML45 (v3 envs, hidden goal) as meta-task envs, built from ``metaworld.ML1`` / ``metaworld.ML45``.
 
 The gym ids ``Meta-World/ML1-train`` / ``make_vec`` are not used: in MetaWorld 3.1.1 the ML1 train id yields
-the *test* goals (``shared/reference/ecosystem.md`` §4). Instead each env holds the benchmark's own task lists:
+the *test* goals (a MetaWorld 3.1.1 quirk). Instead each env holds the benchmark's own task lists:
 ML1 has 50 train and 50 different held-out test goal variations of one task; ML45 has 45 train classes x 50
 variations and 5 held-out classes x 50 variations. A benchmark is built once per process and
 ``(name, seed)`` (ML45 takes about 30 s). The goal is hidden: the last 3 observation dims are zeros.

@@ -1,6 +1,7 @@
 """HalfCheetahVel, HalfCheetahDir and AntDir on gymnasium's MuJoCo v5 envs (reward recomputed from ``info``).
 
-Definitions follow the TrMRL code (``shared/reference/trmrl-method.md`` §4): cheetah goal velocity ~ U[0, 3],
+Definitions follow the official TrMRL code (``src/garage/envs/mujoco/half_cheetah_vel_env.py``,
+``half_cheetah_dir_env.py``, ``ant_dir.py``): cheetah goal velocity ~ U[0, 3],
 reward -|v - v*| - 0.05‖a‖²; cheetah direction ±1, reward d·v - 0.05‖a‖²; Ant forward/backward (or the
 paper code's ±1-radian angles), reward d·v - 0.5‖a‖² - 5e-4·contact + 1 (survive); 200-step inner episodes.
 """
