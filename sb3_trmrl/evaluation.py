@@ -29,6 +29,7 @@ __all__ = [
     "MetaTestProtocol",
     "check_env_id",
     "evaluate_meta",
+    "frozen_normalization",
     "make_eval_vec_env",
     "meta_eval_rank",
     "read_meta_eval_log",
@@ -307,7 +308,7 @@ def evaluate_meta(
     tasks_env = make_eval_vec_env(env_id, n_tasks, n_episodes, split, env_kwargs, wrapper_class)
     vec_env: VecEnv = tasks_env
     if normalization is not None:
-        vec_env = _frozen_normalization(normalization, vec_env)
+        vec_env = frozen_normalization(normalization, vec_env)
     if vec_env.observation_space != model.observation_space:
         raise ValueError(
             f"The model's observation space {model.observation_space!r} does not match {env_id!r} with "
@@ -381,7 +382,14 @@ def _run_trials(
     )
 
 
-def _frozen_normalization(normalization: VecNormalize | str, vec_env: VecEnv) -> VecNormalize:
+def frozen_normalization(normalization: VecNormalize | str, vec_env: VecEnv) -> VecNormalize:
+    """
+    ``vec_env`` under a trained run's VecNormalize statistics, frozen for evaluation: no updates, raw rewards.
+
+    :param normalization: the stats (a ``.pkl`` path or a VecNormalize whose ``obs_rms`` is copied)
+    :param vec_env: the evaluation envs
+    :return: the normalised envs
+    """
     if isinstance(normalization, str | os.PathLike):
         frozen = VecNormalize.load(str(normalization), vec_env)
     else:

@@ -14,7 +14,7 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
-from sb3_trmrl.evaluation import _frozen_normalization, check_env_id, spread_indices
+from sb3_trmrl.evaluation import check_env_id, frozen_normalization, spread_indices
 from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int
 
 __all__ = ["record_trial"]
@@ -91,7 +91,7 @@ def record_trial(
         if tasks is not None:  # a finite list: the evaluation's task_index for its `task`-th env
             env.set_wrapper_attr("task_index", spread_indices(len(tasks), n_tasks)[task])
         if normalization is not None:
-            vec_env = _frozen_normalization(normalization, vec_env)
+            vec_env = frozen_normalization(normalization, vec_env)
         if vec_env.observation_space != model.observation_space:
             raise ValueError(
                 f"The model's observation space {model.observation_space!r} does not match {env_id!r}: "

@@ -21,10 +21,16 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _script(name: str) -> ModuleType:
-    """A ``benchmarks/`` script imported as a module (they are not a package; as when run, they import each other)."""
+    """
+    A ``benchmarks/`` or ``benchmarks/analysis/`` script imported as a module (they are not a package; as when run,
+    they import each other).
+    """
     if str(ROOT / "benchmarks") not in sys.path:
         sys.path.insert(0, str(ROOT / "benchmarks"))
-    spec = importlib.util.spec_from_file_location(f"benchmark_{name}", ROOT / "benchmarks" / f"{name}.py")
+    path = ROOT / "benchmarks" / f"{name}.py"
+    if not path.exists():
+        path = ROOT / "benchmarks" / "analysis" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"benchmark_{name}", path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -39,7 +39,7 @@ def _top_level_imports(path: Path) -> set[str]:
 
 def _with_parent_packages(imported: set[str]) -> set[str]:
     """Importing ``a.b.c`` runs ``a/b/__init__.py`` first: a subpackage import is an import of its package too."""
-    found = set()
+    found: set[str] = set()
     for name in imported:
         parts = name.split(".")
         found.update(".".join(parts[:k]) for k in range(2, len(parts) + 1))

@@ -9,7 +9,7 @@ the window's positions span 3-D. Without it, the fit is a minimum-norm one along
 its noise comes from its own seeded generator, so the numbers repeat.
 
 Usage:
-  python benchmarks/window_controller.py --output benchmarks/results/ml1_reach.window_controller.json
+  python benchmarks/analysis/window_controller.py --output benchmarks/results/ml1_reach.window_controller.json
 """
 
 from __future__ import annotations
@@ -90,7 +90,7 @@ def main() -> None:
     flags = ["--noise", *map(str, args.noise), "--n-tasks", str(args.n_tasks), "--n-episodes", str(args.n_episodes)]
     report: dict[str, Any] = {
         "env_id": ENV_ID,
-        "command": "python benchmarks/window_controller.py " + " ".join([*flags, "--output", args.output]),
+        "command": "python benchmarks/analysis/window_controller.py " + " ".join([*flags, "--output", args.output]),
         "protocol": f"evaluate_meta: {args.n_tasks} held-out goals x {args.n_episodes} episodes, seed 0",
         "results": {},
     }

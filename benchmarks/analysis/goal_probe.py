@@ -9,7 +9,7 @@ against predicting the train goals' mean. Only steps with a full window count. T
 information is not there / not learnable from these inputs" from "RL did not find the behaviour".
 
 Usage:
-  python benchmarks/goal_probe.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 \\
+  python benchmarks/analysis/goal_probe.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 \\
       --output benchmarks/results/ml1_reach.goal_probe.json
 """
 
@@ -26,7 +26,7 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_trmrl.evaluation import _frozen_normalization, make_eval_vec_env
+from sb3_trmrl.evaluation import frozen_normalization, make_eval_vec_env
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY
 from sb3_trmrl.training import Run
 
@@ -57,7 +57,7 @@ def collect(
     env_kwargs = run.eval_env_kwargs() | ({} if benchmark_seed is None else {"benchmark_seed": benchmark_seed})
     tasks_env = make_eval_vec_env(run.env_id, GOALS_PER_SPLIT, n_episodes, split, env_kwargs, run.wrapper_class())
     stats = run.normalization()
-    vec_env = _frozen_normalization(stats, tasks_env) if stats is not None else tasks_env
+    vec_env = frozen_normalization(stats, tasks_env) if stats is not None else tasks_env
     vec_env.seed(seed)
     obs = vec_env.reset()
     goals = np.array([env.unwrapped.goal_position for env in tasks_env.envs])  # type: ignore[attr-defined]
@@ -149,7 +149,7 @@ def main() -> None:
     seeds = args.train_benchmark_seeds
     report: dict[str, Any] = {
         "run": args.run,
-        "command": f"python benchmarks/goal_probe.py {args.run} --train-episodes {args.train_episodes} "
+        "command": f"python benchmarks/analysis/goal_probe.py {args.run} --train-episodes {args.train_episodes} "
         f"--test-episodes {args.test_episodes} --steps {args.steps} "
         + (f"--train-benchmark-seeds {' '.join(map(str, seeds))} " if seeds else "")
         + f"--output {args.output}",

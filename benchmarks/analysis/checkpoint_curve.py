@@ -11,7 +11,7 @@ drawn fresh from the train distribution, never the held-out ones): a validation 
 without looking at the held-out tasks.
 
 Usage:
-  python benchmarks/checkpoint_curve.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_0 \\
+  python benchmarks/analysis/checkpoint_curve.py benchmarks/runs_fresh_n20/trmrl/TrMRL-ML1-Reach-v0_0 \\
       --from-steps 1000000 --output benchmarks/results/ml1_reach_fresh_n20.checkpoints.json
 """
 

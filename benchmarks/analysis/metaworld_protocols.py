@@ -5,7 +5,7 @@ they over-sample short, successful episodes (benchmarks/results/README.md, ML1-R
 computed the same way. ``benchmarks/learning.py`` already records ``evaluation``; this adds the meta-RL one.
 
 Usage:
-  python benchmarks/metaworld_protocols.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 reach-v3 \\
+  python benchmarks/analysis/metaworld_protocols.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 reach-v3 \\
       --protocol metalearning --output benchmarks/results/ml1_reach.metaworld_metalearning.json
 """
 
@@ -33,7 +33,7 @@ def main() -> None:
     result = evaluate_metaworld(model, args.name, protocol=args.protocol, normalization=stats)
     report = {
         "run": args.run,
-        "command": "python benchmarks/metaworld_protocols.py "
+        "command": "python benchmarks/analysis/metaworld_protocols.py "
         + " ".join([args.run, args.name, "--protocol", args.protocol, "--output", args.output]),
         "settings": "evaluate_metaworld defaults: num_episodes=50 (evaluation); num_evals=10, adaptation_episodes=10, "
         "evaluation_episodes=3 (metalearning); meta_batch_size=10; seed=0",

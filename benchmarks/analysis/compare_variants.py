@@ -7,7 +7,7 @@ the oracle, RL²) are drawn as reference lines at their seed means. Writes a PNG
 and prints a markdown table.
 
 Usage:
-  python benchmarks/compare_variants.py "8 envs=benchmarks/results/halfcheetahvel_envs8.json" \\
+  python benchmarks/analysis/compare_variants.py "8 envs=benchmarks/results/halfcheetahvel_envs8.json" \\
       "n_envs 20=benchmarks/results/halfcheetahvel_envs20.json" --output benchmarks/results/halfcheetahvel.variants.png
 """
 

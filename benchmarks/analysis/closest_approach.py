@@ -11,9 +11,9 @@ positions like the goals, one that parks at the usual goal region does not.
 ``--model`` measures a checkpoint (with the VecNormalize stats saved beside it) instead of the final model.
 
 Usage:
-  python benchmarks/closest_approach.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 --n-tasks 20 \\
+  python benchmarks/analysis/closest_approach.py benchmarks/runs/trmrl/TrMRL-ML1-Reach-v0_0 --n-tasks 20 \\
       --output benchmarks/results/ml1_reach.closest.json
-  python benchmarks/closest_approach.py benchmarks/runs_push_fresh/trmrl/TrMRL-ML1-Push-v0_0 \\
+  python benchmarks/analysis/closest_approach.py benchmarks/runs_push_fresh/trmrl/TrMRL-ML1-Push-v0_0 \\
       --model benchmarks/runs_push_fresh/trmrl/TrMRL-ML1-Push-v0_0/checkpoints/rl_model_800000_steps.zip \\
       --output benchmarks/results/ml1_push_fresh.checkpoint_800k.closest.json
 """
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sb3_trmrl.evaluation import _frozen_normalization, make_eval_vec_env, task_rollout
+from sb3_trmrl.evaluation import frozen_normalization, make_eval_vec_env, task_rollout
 from sb3_trmrl.training import Run
 
 
@@ -47,7 +47,7 @@ def closest_approach(
     model = run.load_model(model_path, device="cpu")
     tasks_env = make_eval_vec_env(run.env_id, n_tasks, 1, split, run.eval_env_kwargs(), run.wrapper_class())
     stats = run.normalization(model_path)
-    vec_env = _frozen_normalization(stats, tasks_env) if stats is not None else tasks_env
+    vec_env = frozen_normalization(stats, tasks_env) if stats is not None else tasks_env
     first = np.full(n_tasks, np.nan)
     closest = np.full(n_tasks, np.inf)
     final = np.zeros(n_tasks)
@@ -94,7 +94,7 @@ def main() -> None:
     report: dict[str, object] = {
         "run": args.run,
         **({"model": args.model} if args.model is not None else {}),
-        "command": "python benchmarks/closest_approach.py "
+        "command": "python benchmarks/analysis/closest_approach.py "
         + " ".join([args.run, "--n-tasks", str(args.n_tasks), *model, "--output", args.output]),
     }
     fresh = has_fresh_train_goals(Run.from_folder(args.run))

@@ -13,7 +13,7 @@ be; "no worse than episode 1" within a margin δ needs that end above -δ (an up
 absence of evidence).
 
 Usage:
-  python benchmarks/episode_differences.py benchmarks/runs_hcv_envs20/trmrl/TrMRL-HalfCheetahVel-v0_3 \\
+  python benchmarks/analysis/episode_differences.py benchmarks/runs_hcv_envs20/trmrl/TrMRL-HalfCheetahVel-v0_3 \\
       --eval-seeds 5 --output benchmarks/results/halfcheetahvel_envs20.episode_differences.json
 """
 

@@ -7,7 +7,7 @@ and reports, per task, v* and the mean velocity over the episode's steps 51-200 
 that infers v* but cannot run fast follows v* with a slope under 1 and levels off at its top speed.
 
 Usage:
-  python benchmarks/velocity_tracking.py benchmarks/runs/trmrl/TrMRL-HalfCheetahVel-v0_{0,1,2,3} \\
+  python benchmarks/analysis/velocity_tracking.py benchmarks/runs/trmrl/TrMRL-HalfCheetahVel-v0_{0,1,2,3} \\
       benchmarks/runs/rl2/TrMRL-HalfCheetahVel-v0_{0,1} --output benchmarks/results/halfcheetahvel.velocity.json
 """
 
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from sb3_trmrl.cli import key_values
-from sb3_trmrl.evaluation import _frozen_normalization, make_eval_vec_env, task_rollout
+from sb3_trmrl.evaluation import frozen_normalization, make_eval_vec_env, task_rollout
 from sb3_trmrl.plots import pyplot, save_with_side_legend
 from sb3_trmrl.training import Run
 
@@ -45,7 +45,7 @@ def velocity_tracking(folder: Path, n_tasks: int, env_kwargs: dict[str, Any], se
         run.env_id, n_tasks, 1, "test", {**protocol["env_kwargs"], **env_kwargs}, protocol["wrapper_class"]
     )
     stats = protocol["normalization"]
-    vec_env = _frozen_normalization(stats, tasks_env) if stats is not None else tasks_env
+    vec_env = frozen_normalization(stats, tasks_env) if stats is not None else tasks_env
     goals = np.zeros(n_tasks)
     velocities: list[list[float]] = [[] for _ in range(n_tasks)]
     for _, _, _, infos, active in task_rollout(run.load_model(device="cpu"), vec_env, seed):
