@@ -3,8 +3,9 @@
 import os
 import sys
 
+from sb3_trmrl.callbacks import MetaEvalCallback
 from sb3_trmrl.envs import ENV_IDS, make_trial_env, register_envs, register_meta_task
-from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalCallback, MetaEvalResult, MetaTestProtocol, evaluate_meta
+from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalResult, MetaTestProtocol, evaluate_meta
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout
 from sb3_trmrl.policies import PRESETS, TrMRLPolicy, register_policy_alias
 from sb3_trmrl.tasks import ContinuousTaskSampler, DiscreteTaskSampler, ListTaskSampler, MetaTaskEnv, TaskSampler

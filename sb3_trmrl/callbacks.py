@@ -1,15 +1,31 @@
-"""Training callbacks of sb3_trmrl runs, as SB3's ``common/callbacks.py``: checkpoints after each policy update."""
+"""Training callbacks of sb3_trmrl runs, as SB3's ``common/callbacks.py``: checkpoints after each policy update and
+the periodic meta-evaluation."""
 
 from __future__ import annotations
 
+import json
 import os
 import time
+from collections.abc import Callable
+from typing import Any
 
-from stable_baselines3.common.callbacks import CheckpointCallback
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+from stable_baselines3.common.vec_env import unwrap_vec_normalize
 
 from sb3_trmrl.checkpoints import save_model_atomically, save_normalization_atomically
+from sb3_trmrl.evaluation import (
+    EVALUATION_OWNED_KEYS,
+    MetaEvalResult,
+    check_env_id,
+    evaluate_meta,
+    meta_eval_rank,
+    read_meta_eval_log,
+)
+from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int
 
-__all__ = ["CheckpointAfterUpdateCallback", "check_max_time"]
+__all__ = ["CheckpointAfterUpdateCallback", "MetaEvalCallback", "check_max_time"]
 
 
 def check_max_time(max_time_s: float) -> float:
@@ -103,3 +119,111 @@ class CheckpointAfterUpdateCallback(CheckpointCallback):
         # off the schedule too, so that a resume to a larger budget goes on from here, not from the last multiple
         if self.stopped_at is None and self.model.num_timesteps > self._saved_steps:
             self._save()
+
+
+class MetaEvalCallback(BaseCallback):
+    """
+    Run :func:`evaluate_meta` every ``eval_freq`` calls during ``learn`` and log ``meta_test/return_ep{k}``
+    (and ``meta_test/success_ep{k}``; ``meta_train/...`` with ``split="train"``, so that a validation curve is
+    never read as a held-out one) to SB3's logger; keep the best model (the first with the highest
+    :func:`meta_eval_rank`: mean success, else mean return, over the trial's episodes, ties broken by the mean
+    return) and append every result to ``log_path`` (JSON lines).
+
+    :param env_id: the ``TrMRL-*`` id to evaluate on
+    :param eval_freq: evaluate every ``eval_freq`` calls (each call is one step of every training env, as in
+        SB3's ``EvalCallback``), counted from step 0 of the model, not of this ``learn`` call: a run resumed from a
+        checkpoint keeps its schedule (SB3's ``EvalCallback`` restarts it)
+    :param n_tasks: tasks of ``split`` per evaluation (small keeps it cheap)
+    :param n_episodes: sequential episodes per task
+    :param split: task split
+    :param env_kwargs: the training env kwargs (its trial settings ``split``, ``task_index`` and
+        ``episodes_per_trial`` are replaced by the evaluation's)
+    :param wrapper_class: the training observation wrapper (baselines), or None
+    :param best_model_save_path: folder for ``best_model.zip`` (and ``best_model_vecnormalize.pkl``), or None
+    :param log_path: JSON-lines file of all results, or None
+    :param deterministic: use the mean action
+    :param seed: evaluation seed
+    :param verbose: 1 prints each result
+    """
+
+    def __init__(
+        self,
+        env_id: str,
+        eval_freq: int = 10_000,
+        n_tasks: int = 5,
+        n_episodes: int = 2,
+        split: str = "test",
+        env_kwargs: dict[str, Any] | None = None,
+        wrapper_class: Callable[[gym.Env], gym.Env] | None = None,
+        best_model_save_path: str | None = None,
+        log_path: str | None = None,
+        deterministic: bool = True,
+        seed: int = 0,
+        verbose: int = 0,
+    ) -> None:
+        super().__init__(verbose)
+        check_env_id(env_id)
+        self.env_id, self.eval_freq = env_id, check_positive_int("eval_freq", eval_freq)
+        self.n_tasks, self.n_episodes = check_positive_int("n_tasks", n_tasks), check_positive_int("n_episodes", n_episodes)
+        check_choice("split", split, SPLITS)
+        owned = EVALUATION_OWNED_KEYS
+        self.env_kwargs = {key: value for key, value in (env_kwargs or {}).items() if key not in owned}
+        self.split, self.wrapper_class, self.deterministic, self.seed = split, wrapper_class, deterministic, seed
+        self.best_model_save_path, self.log_path = best_model_save_path, log_path
+        self.best_rank = (-np.inf, -np.inf)
+        self.last_result: MetaEvalResult | None = None
+        if log_path is not None:  # resuming: keep the best rank seen so far
+            self.best_rank = max(map(meta_eval_rank, read_meta_eval_log(log_path)), default=self.best_rank)
+
+    @property
+    def best_score(self) -> float:
+        """The best model's score so far (mean success, else mean return; ``-inf`` before any evaluation)."""
+        return self.best_rank[0]
+
+    def _on_step(self) -> bool:
+        # the model's step count in calls: ``n_calls`` on a fresh run, the same schedule on a resumed one
+        if (self.num_timesteps // self.training_env.num_envs) % self.eval_freq == 0:
+            self.evaluate()
+        return True
+
+    def evaluate(self) -> MetaEvalResult:
+        """Evaluate now, log, and save the model if it is the best so far."""
+        result = evaluate_meta(
+            self.model,
+            self.env_id,
+            self.n_tasks,
+            self.n_episodes,
+            self.split,
+            self.deterministic,
+            self.seed,
+            self.env_kwargs,
+            normalization=unwrap_vec_normalize(self.training_env),
+            wrapper_class=self.wrapper_class,
+        )
+        self.last_result = result
+        prefix = "meta_test" if self.split == "test" else "meta_train"
+        for k, value in enumerate(result.returns_per_episode):
+            self.logger.record(f"{prefix}/return_ep{k + 1}", value)
+        if result.success_per_episode is not None:
+            for k, value in enumerate(result.success_per_episode):
+                self.logger.record(f"{prefix}/success_ep{k + 1}", value)
+        score = float(
+            np.mean(result.success_per_episode if result.success_per_episode is not None else result.returns_per_episode)
+        )
+        if self.verbose:
+            returns = np.round(result.returns_per_episode, 2).tolist()
+            print(f"Meta-eval at {self.num_timesteps} steps: returns per episode {returns}")
+        record = {"timesteps": self.num_timesteps, "score": score, **result.to_dict()}
+        if self.log_path is not None:
+            os.makedirs(os.path.dirname(self.log_path) or ".", exist_ok=True)
+            with open(self.log_path, "a") as file:
+                file.write(json.dumps(record) + "\n")
+        if meta_eval_rank(record) > self.best_rank:
+            self.best_rank = meta_eval_rank(record)
+            if self.best_model_save_path is not None:
+                os.makedirs(self.best_model_save_path, exist_ok=True)
+                self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+                normalization = unwrap_vec_normalize(self.training_env)
+                if normalization is not None:
+                    normalization.save(os.path.join(self.best_model_save_path, "best_model_vecnormalize.pkl"))
+        return result

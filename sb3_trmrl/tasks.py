@@ -29,13 +29,16 @@ class TaskSampler(ABC):
         :param split: ``"train"`` or ``"test"``
         """
 
-    @abstractmethod
     def sample_continuous(self, rng: np.random.Generator) -> Any:
         """
-        Draw one task from the continuous train distribution (only called when ``tasks("train")`` is ``None``).
+        Draw one task from the continuous train distribution (only called when ``tasks("train")`` is ``None``; a
+        sampler with a continuous train split overrides it).
 
         :param rng: the env's seeded generator
         """
+        raise NotImplementedError(
+            f"{type(self).__name__} lists its train tasks: it has no continuous distribution to draw from"
+        )
 
     @abstractmethod
     def describe(self, task: Any) -> dict[str, Any]:
@@ -129,9 +132,6 @@ class DiscreteTaskSampler(TaskSampler):
         check_choice("split", split, SPLITS)
         return self._values
 
-    def sample_continuous(self, rng: np.random.Generator) -> Any:
-        raise AssertionError("DiscreteTaskSampler has no continuous split")
-
     def describe(self, task: Any) -> dict[str, Any]:
         return {self.name: float(task)}
 
@@ -152,9 +152,6 @@ class ListTaskSampler(TaskSampler):
     def tasks(self, split: str) -> list[Any]:
         check_choice("split", split, SPLITS)
         return self._splits[split]
-
-    def sample_continuous(self, rng: np.random.Generator) -> Any:
-        raise AssertionError("ListTaskSampler has no continuous split")
 
     def describe(self, task: Any) -> dict[str, Any]:
         return self._describe(task)

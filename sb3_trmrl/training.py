@@ -33,7 +33,7 @@ from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from torch import nn
 
-from sb3_trmrl.callbacks import CheckpointAfterUpdateCallback, check_max_time
+from sb3_trmrl.callbacks import CheckpointAfterUpdateCallback, MetaEvalCallback, check_max_time
 from sb3_trmrl.checkpoints import (
     Checkpoint,
     latest_loadable_checkpoint,
@@ -41,7 +41,7 @@ from sb3_trmrl.checkpoints import (
     save_normalization_atomically,
     write_atomically,
 )
-from sb3_trmrl.evaluation import META_EVAL_LOG, MetaEvalCallback, check_env_id
+from sb3_trmrl.evaluation import EVALUATION_OWNED_KEYS, META_EVAL_LOG, check_env_id
 from sb3_trmrl.run_folders import RunFolderLock, claim_new_run_folder, numbered_run_folders
 from sb3_trmrl.schedules import GeometricDecaySchedule
 from sb3_trmrl.utils import check_choice
@@ -194,7 +194,7 @@ class Run:
 
     def eval_env_kwargs(self) -> dict[str, Any]:
         """The run's env kwargs without the trial settings that the meta-evaluation sets itself."""
-        owned = ("split", "task_index", "episodes_per_trial")
+        owned = EVALUATION_OWNED_KEYS
         return {key: value for key, value in (self.hyperparams.get("env_kwargs") or {}).items() if key not in owned}
 
     def env_kwargs_in_effect(self) -> dict[str, Any]:

@@ -14,7 +14,7 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
-from sb3_trmrl.evaluation import check_env_id, frozen_normalization, spread_indices
+from sb3_trmrl.evaluation import EVALUATION_OWNED_KEYS, check_env_id, frozen_normalization, spread_indices, task_rollout
 from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int
 
 __all__ = ["record_trial"]
@@ -80,7 +80,7 @@ def record_trial(
     path = Path(output)
     if path.suffix.lower() not in VIDEO_SUFFIXES:
         raise ValueError(f"Video output must end in one of {VIDEO_SUFFIXES}, got {str(path)!r}")
-    for owned in ("split", "task_index", "episodes_per_trial", "render_mode"):
+    for owned in (*EVALUATION_OWNED_KEYS, "render_mode"):
         if owned in (env_kwargs or {}):
             raise ValueError(f"record_trial sets {owned!r} itself; got env_kwargs[{owned!r}]={env_kwargs[owned]!r}")  # type: ignore[index]
 
@@ -113,25 +113,25 @@ def record_trial(
 def _play(
     model: BaseAlgorithm, vec_env: VecEnv, env: gym.Env, writer: Any, stride: int, deterministic: bool, seed: int
 ) -> dict[str, Any]:
-    """Play one trial, appending every ``stride``-th rendered frame; the trial's last frame is lost to the reset."""
-    vec_env.seed(seed)
-    obs = vec_env.reset()
-    task = vec_env.reset_infos[0].get("task")
-    state, episode_start, info, step, written = None, np.ones(1, dtype=bool), {}, 0, 0
-    while True:
+    """
+    Play one trial with the meta-test's own rollout (:func:`~sb3_trmrl.evaluation.task_rollout`), appending every
+    ``stride``-th rendered frame; the trial's last frame is lost to the reset.
+    """
+    written = [0]
+
+    def render(step: int) -> None:
         if step % stride == 0:
             writer.append_data(_frame(env))
-            written += 1
-        action, state = model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)  # type: ignore[arg-type]
-        obs, _, dones, infos = vec_env.step(action)
-        step, episode_start, info = step + 1, dones, infos[0]
-        if dones[0]:  # the trial's end: the VecEnv has already reset the env
-            break
+            written[0] += 1
+
+    info: dict[str, Any] = {}
+    for _, _, _, infos, _ in task_rollout(model, vec_env, seed, deterministic, before_step=render):
+        info = infos[0]
     return {
-        "task": task,
+        "task": info.get("task"),  # the last step's info: this trial's task (the VecEnv resets after it)
         "episode_returns": info.get("episode_returns"),
         "episode_successes": info.get("episode_successes"),
-        "frames": written,
+        "frames": written[0],
     }
 
 

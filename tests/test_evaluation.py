@@ -14,9 +14,9 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_trmrl import CurrentTokenWrapper
+from sb3_trmrl.callbacks import MetaEvalCallback
 from sb3_trmrl.evaluation import (
     META_TEST_PROTOCOLS,
-    MetaEvalCallback,
     MetaEvalResult,
     MetaTestProtocol,
     evaluate_meta,
