@@ -198,7 +198,7 @@ def test_callback_keeps_its_schedule_across_a_resume(tmp_path):
 
 def test_callback_breaks_success_ties_by_return(model, tmp_path, monkeypatch):
     """Equal success (MetaWorld saturates): the higher mean return is kept; an equal rank keeps the first."""
-    import sb3_trmrl.evaluation as evaluation
+    import sb3_trmrl.callbacks as callbacks_module
 
     outcomes = iter([(0.5, 10.0), (0.5, 20.0), (0.5, 15.0), (0.5, 20.0), (0.25, 99.0)])  # (success, return)
 
@@ -207,7 +207,7 @@ def test_callback_breaks_success_ties_by_return(model, tmp_path, monkeypatch):
         return MetaEvalResult(ENV_ID, "train", 1, 2, [value] * 2, [0.0] * 2, [success] * 2, [0.0] * 2, [], [])
 
     saved: list[int] = []
-    monkeypatch.setattr(evaluation, "evaluate_meta", evaluate_meta)
+    monkeypatch.setattr(callbacks_module, "evaluate_meta", evaluate_meta)
     monkeypatch.setattr(model, "save", lambda path: saved.append(model.num_timesteps))
     monkeypatch.setattr(model, "num_timesteps", 0)  # restored after the test (the model is shared)
     monkeypatch.setattr(model, "_logger", configure(str(tmp_path / "logs"), ["csv"]), raising=False)
