@@ -34,12 +34,12 @@ pytest-slow: $(STAMP)
 	$(PY) -m pytest -m slow --durations=10
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check sb3_trmrl tests benchmarks examples docs
-	$(VENV)/bin/ruff format --check sb3_trmrl tests benchmarks examples docs
+	$(VENV)/bin/ruff check sb3_trmrl tests benchmarks examples docs/conf.py
+	$(VENV)/bin/ruff format --check sb3_trmrl tests benchmarks examples docs/conf.py
 
 format: $(STAMP)
-	$(VENV)/bin/ruff check --fix sb3_trmrl tests benchmarks examples docs
-	$(VENV)/bin/ruff format sb3_trmrl tests benchmarks examples docs
+	$(VENV)/bin/ruff check --fix sb3_trmrl tests benchmarks examples docs/conf.py
+	$(VENV)/bin/ruff format sb3_trmrl tests benchmarks examples docs/conf.py
 
 type: $(STAMP)
 	$(VENV)/bin/mypy
