@@ -242,7 +242,7 @@ def _evaluate_metaworld(folder: Path, env_id: str, model: Path | None = None) ->
     return summary
 
 
-def _mean_online_curves(by_method: dict[str, list[dict[str, Any]]], n_episodes_shown: int = 2) -> dict[str, dict[str, Any]]:
+def mean_online_curves(by_method: dict[str, list[dict[str, Any]]], n_episodes_shown: int = 2) -> dict[str, dict[str, Any]]:
     """
     The online-adaptation curves averaged over each method's seeds and cut to the first
     ``n_episodes_shown / n_episodes`` of the trial (the first episodes, exactly so when no episode ends early),
@@ -695,7 +695,7 @@ def main() -> None:
     if folders:
         plot_learning_curve(folders, output.with_suffix(".learning.png"), labels)
         plot_adaptation(_mean_adaptation(by_method), output.with_suffix(".adaptation.png"))
-        plot_online_reward(_mean_online_curves(by_method), output.with_suffix(".online.png"))
+        plot_online_reward(mean_online_curves(by_method), output.with_suffix(".online.png"))
 
 
 if __name__ == "__main__":

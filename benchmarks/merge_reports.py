@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from learning import _mean_online_curves, summarize
+from learning import mean_online_curves, summarize
 
 from sb3_trmrl.plots import plot_adaptation, plot_online_reward
 
@@ -197,7 +197,7 @@ def first_seed_online(report: dict[str, Any]) -> dict[str, dict[str, Any]]:
         for method, entry in report["methods"].items()
         if "reward_per_step_first_seed" in entry
     }
-    curves = _mean_online_curves(firsts)
+    curves = mean_online_curves(firsts)
     return {
         f"{method} (seed {report['methods'][method]['online_seed']})": curve
         for method, curve in zip(firsts, curves.values(), strict=True)

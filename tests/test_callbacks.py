@@ -1,0 +1,76 @@
+"""The training callbacks: the meta-evaluation during training (log, best model, resume, ties)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_trmrl.callbacks import MetaEvalCallback
+from sb3_trmrl.evaluation import MetaEvalResult, meta_eval_rank
+
+ENV_ID = "TrMRL-PointGoal-v0"
+SMALL = {"preset": "cpu", "d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32}
+
+
+@pytest.fixture(scope="module")
+def model() -> PPO:
+    return PPO("TrMRLPolicy", ENV_ID, n_steps=40, batch_size=40, n_epochs=1, seed=0, policy_kwargs=SMALL)
+
+
+def test_callback_logs_and_keeps_best(tmp_path):
+    venv = VecNormalize(make_vec_env(ENV_ID, n_envs=2, seed=0), norm_obs_keys=["transitions"], norm_reward=False)
+    model = PPO("TrMRLPolicy", venv, n_steps=40, batch_size=40, n_epochs=1, seed=0, policy_kwargs=SMALL)
+    callback = MetaEvalCallback(
+        ENV_ID, eval_freq=40, n_tasks=2, n_episodes=2, best_model_save_path=str(tmp_path), log_path=str(tmp_path / "log.jsonl")
+    )
+    model.set_logger(configure(str(tmp_path / "logs"), ["csv"]))
+    model.learn(160, callback=callback)
+    records = [json.loads(line) for line in open(tmp_path / "log.jsonl")]
+    assert [r["timesteps"] for r in records] == [80, 160]
+    assert (tmp_path / "best_model.zip").exists() and (tmp_path / "best_model_vecnormalize.pkl").exists()
+    header = open(tmp_path / "logs" / "progress.csv").readline().strip().split(",")
+    assert {"meta_test/return_ep1", "meta_test/return_ep2"} <= set(header)
+    resumed = MetaEvalCallback(ENV_ID, log_path=str(tmp_path / "log.jsonl"))
+    assert resumed.best_score == max(r["score"] for r in records)
+    assert resumed.best_rank == max(meta_eval_rank(r) for r in records)
+
+
+def test_callback_keeps_its_schedule_across_a_resume(tmp_path):
+    model = PPO(
+        "TrMRLPolicy", make_vec_env(ENV_ID, n_envs=2, seed=0), n_steps=40, batch_size=40, n_epochs=1, policy_kwargs=SMALL
+    )
+    log = str(tmp_path / "log.jsonl")
+    model.learn(160, callback=MetaEvalCallback(ENV_ID, eval_freq=60, n_tasks=1, n_episodes=1, log_path=log))
+    # a second learn call goes on from step 160, as a resumed run does: evaluations stay at multiples of 120 steps
+    resumed = MetaEvalCallback(ENV_ID, eval_freq=60, n_tasks=1, n_episodes=1, log_path=log)
+    model.learn(160, callback=resumed, reset_num_timesteps=False)
+    assert [json.loads(line)["timesteps"] for line in open(log)] == [120, 240]
+
+
+def test_callback_breaks_success_ties_by_return(model, tmp_path, monkeypatch):
+    """Equal success (MetaWorld saturates): the higher mean return is kept; an equal rank keeps the first."""
+    import sb3_trmrl.callbacks as callbacks_module
+
+    outcomes = iter([(0.5, 10.0), (0.5, 20.0), (0.5, 15.0), (0.5, 20.0), (0.25, 99.0)])  # (success, return)
+
+    def evaluate_meta(*args, **kwargs):
+        success, value = next(outcomes)
+        return MetaEvalResult(ENV_ID, "train", 1, 2, [value] * 2, [0.0] * 2, [success] * 2, [0.0] * 2, [], [])
+
+    saved: list[int] = []
+    monkeypatch.setattr(callbacks_module, "evaluate_meta", evaluate_meta)
+    monkeypatch.setattr(model, "save", lambda path: saved.append(model.num_timesteps))
+    monkeypatch.setattr(model, "num_timesteps", 0)  # restored after the test (the model is shared)
+    monkeypatch.setattr(model, "_logger", configure(str(tmp_path / "logs"), ["csv"]), raising=False)
+    callback = MetaEvalCallback(ENV_ID, best_model_save_path=str(tmp_path), log_path=str(tmp_path / "log.jsonl"))
+    callback.init_callback(model)
+    for step in range(5):
+        model.num_timesteps = step
+        callback.evaluate()
+    assert saved == [0, 1] and callback.best_rank == (0.5, 20.0) and callback.best_score == 0.5
+    assert MetaEvalCallback(ENV_ID, log_path=str(tmp_path / "log.jsonl")).best_rank == (0.5, 20.0)
