@@ -68,6 +68,8 @@ def test_code_does_not_cite_files_outside_the_repository() -> None:
     files = [*ROOT.glob("sb3_trmrl/**/*.py"), *ROOT.glob("benchmarks/**/*.py"), *ROOT.glob("zoo_configs/*.yml")]
     citing = [str(path.relative_to(ROOT)) for path in files if "shared/reference" in path.read_text()]
     assert not citing, f"these files cite shared/reference, which is not in the repository: {citing}"
+    narrating = [str(path.relative_to(ROOT)) for path in ROOT.glob("zoo_configs/*.yml") if NARRATION.search(path.read_text())]
+    assert not narrating, f"these configs narrate status: {narrating}"
 
 
 def test_readme_is_short() -> None:

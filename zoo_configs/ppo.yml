@@ -2,7 +2,7 @@
 #   python -m rl_zoo3.train --algo ppo --env TrMRL-PointGoal-v0 --gym-packages sb3_trmrl --conf-file zoo_configs/ppo.yml
 #   sb3-trmrl train TrMRL-PointGoal-v0            (the same entries, plus checkpoints/resume/meta-evaluation)
 # Each MuJoCo/MetaWorld entry collects one trial per env per PPO iteration (n_steps = trial length), as the
-# paper's sampler does, except TrMRL-ML1-Reach-Fresh-v0 (ten one-episode trials). Budgets and what each entry was checked on: README, "Zoo configs".
+# paper's sampler does, except TrMRL-ML1-Reach-Fresh-v0 (ten one-episode trials). Budgets and what each entry does: docs/cli.md, "Zoo configs".
 # The paper's own settings, mapped as closely as stock PPO allows, are in ppo_paper.yml.
 
 TrMRL-PointGoal-v0:       # the main job (make main): beats the memoryless bound in every seed measured (README)
@@ -46,7 +46,7 @@ TrMRL-AntDir-v0:
 
 # MetaWorld: checked on Reach at 2 M and 5 M steps, where it does NOT learn (15 % held-out success at 2 M; the oracle
 # reaches 95 % with these PPO settings): benchmarks/results/README.md. The 5 M budget below gives no gain over 2 M,
-# on ML1's goals (20 % held-out success, one seed) nor with train_goals='fresh' (a deviation; 65 %, one seed).
+# on ML1's goals (20 % held-out success, one seed) nor with train_goals='fresh' (a deviation, one episode per trial, N = 5: 65 %, one seed).
 TrMRL-ML1-Reach-v0: &metaworld
   policy: TrMRLPolicy
   n_envs: 4
@@ -63,7 +63,7 @@ TrMRL-ML1-Reach-v0: &metaworld
   policy_kwargs: "dict(preset='paper_metaworld', init_std=1.0, output_weights_scale=0.01)"
 
 # ML1-Reach meta-trained to adapt to new goals (the id's defaults: a fresh goal per trial, a 20-transition
-# window, one episode per trial; two deviations, README "Fresh ML1 goals"), the MetaWorld setup that learns
+# window, one episode per trial; two deviations, docs/environments.md, "Fresh ML1 goals"), the MetaWorld setup that learns
 # here, at 2 M steps: 0.976, 0.918, 0.990 held-out success on all 50 goals under the paper's MetaWorld meta-test
 # (sampled actions; 3 seeds), 0.85, 0.90, 0.85, 0.75, 0.90 with mean actions on 20 goals (5 seeds;
 # benchmarks/results/README.md, ML1-Reach). Not comparable with published ML1 numbers, which meta-train on ML1's 50 goals.
@@ -72,7 +72,7 @@ TrMRL-ML1-Reach-Fresh-v0:
   n_timesteps: !!float 2e6
   n_steps: 5000            # ten 500-step trials per env
 
-# Push: not shown to learn. On ML1's goals with TrMRL: no result yet (a 2 M run started); with Reach-Fresh's three
+# Push: not shown to learn (TrMRL on ML1's own goals is not measured). With Reach-Fresh's three
 # env kwargs (a deviation) at 2 M steps, 60 % held-out success from one push that hardly depends on the goal, as
 # much as a memoryless MLP on the same fresh goals gets from nearly the same push (60 %; one seed each;
 # benchmarks/results/README.md, ML1-Push).

@@ -2,7 +2,7 @@
 # branch trmrl-torch), mapped onto stock SB3 PPO as closely as it allows. One PPO iteration = meta_batch_size trials
 # (n_envs = meta_batch_size, n_steps = trial length), as in the paper's sampler.
 #
-# What stock PPO cannot map (kept as close as possible, listed in the README's deviations):
+# What stock PPO cannot map (kept as close as possible, listed in docs/deviations.md):
 #  - Two AdamW optimisers (policy lr, value lr) and two update passes (policy epochs, then value epochs):
 #    SB3 has one optimiser and one combined loss (policy + vf_coef * value). We use one AdamW
 #    (weight_decay 0.01, eps 1e-8) with the policy's learning rate; HalfCheetahVel's value lr 2.5e-4 is lost.

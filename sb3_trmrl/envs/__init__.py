@@ -16,7 +16,7 @@ __all__ = ["ENV_IDS", "make_trial_env", "register_envs", "register_meta_task"]
 _MUJOCO = {"episodes_per_trial": 2, "episode_length": 200}
 _METAWORLD = {"episodes_per_trial": 10, "episode_length": 500}
 #: ML1-Reach meta-trained on a fresh goal per trial with a 20-transition window, one episode per trial: the
-#: MetaWorld setup that learns on a 2-core CPU (two deviations from the paper; README, "Fresh ML1 goals")
+#: MetaWorld setup that learns on a 2-core CPU (two deviations from the paper; docs/environments.md, "Fresh ML1 goals")
 _REACH_FRESH = {
     **_METAWORLD,
     "task_name": "reach-v3",
