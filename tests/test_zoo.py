@@ -172,3 +172,12 @@ def test_optimize_reruns_a_dead_workers_trial_within_max_total_trials(tmp_path):
     trials = optuna.load_study(study_name="trmrl", storage=make_storage(tmp_path / "study.log")).trials
     assert [t.state for t in trials] == [optuna.trial.TrialState.FAIL, optuna.trial.TrialState.COMPLETE]
     assert trials[1].system_attrs["failed_trial"] == 0 and trials[1].params["d_model"] == 32  # its enqueued params
+
+
+def test_zoo_plots_import_with_the_zoo_extra():
+    """rl_zoo3's plotting scripts need seaborn and pandas < 3, which the zoo extra pins."""
+    pytest.importorskip("rl_zoo3")
+    import importlib
+
+    for name in ("rl_zoo3.plots.plot_train", "rl_zoo3.plots.all_plots", "rl_zoo3.plots.plot_from_file"):
+        importlib.import_module(name)
