@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium import spaces
+from stable_baselines3 import PPO
 
 from sb3_trmrl.tasks import ContinuousTaskSampler
 
@@ -48,3 +49,19 @@ class StubTaskEnv(gym.Env):
 @pytest.fixture
 def stub_env() -> StubTaskEnv:
     return StubTaskEnv()
+
+
+#: a transformer small enough for millisecond unit tests
+SMALL_POLICY = {"preset": "cpu", "d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32}
+
+
+@pytest.fixture
+def small_policy() -> dict[str, Any]:
+    """:data:`SMALL_POLICY`, as policy kwargs a test may change."""
+    return dict(SMALL_POLICY)
+
+
+@pytest.fixture(scope="module")
+def small_model() -> PPO:
+    """An untrained TrMRL PPO on PointGoal (a module shares one; tests that change it restore it)."""
+    return PPO("TrMRLPolicy", "TrMRL-PointGoal-v0", n_steps=40, batch_size=40, n_epochs=1, seed=0, policy_kwargs=SMALL_POLICY)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 
-import pytest
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
@@ -14,17 +13,11 @@ from sb3_trmrl.callbacks import MetaEvalCallback
 from sb3_trmrl.evaluation import MetaEvalResult, meta_eval_rank
 
 ENV_ID = "TrMRL-PointGoal-v0"
-SMALL = {"preset": "cpu", "d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32}
 
 
-@pytest.fixture(scope="module")
-def model() -> PPO:
-    return PPO("TrMRLPolicy", ENV_ID, n_steps=40, batch_size=40, n_epochs=1, seed=0, policy_kwargs=SMALL)
-
-
-def test_callback_logs_and_keeps_best(tmp_path):
+def test_callback_logs_and_keeps_best(tmp_path, small_policy):
     venv = VecNormalize(make_vec_env(ENV_ID, n_envs=2, seed=0), norm_obs_keys=["transitions"], norm_reward=False)
-    model = PPO("TrMRLPolicy", venv, n_steps=40, batch_size=40, n_epochs=1, seed=0, policy_kwargs=SMALL)
+    model = PPO("TrMRLPolicy", venv, n_steps=40, batch_size=40, n_epochs=1, seed=0, policy_kwargs=small_policy)
     callback = MetaEvalCallback(
         ENV_ID, eval_freq=40, n_tasks=2, n_episodes=2, best_model_save_path=str(tmp_path), log_path=str(tmp_path / "log.jsonl")
     )
@@ -40,9 +33,14 @@ def test_callback_logs_and_keeps_best(tmp_path):
     assert resumed.best_rank == max(meta_eval_rank(r) for r in records)
 
 
-def test_callback_keeps_its_schedule_across_a_resume(tmp_path):
+def test_callback_keeps_its_schedule_across_a_resume(tmp_path, small_policy):
     model = PPO(
-        "TrMRLPolicy", make_vec_env(ENV_ID, n_envs=2, seed=0), n_steps=40, batch_size=40, n_epochs=1, policy_kwargs=SMALL
+        "TrMRLPolicy",
+        make_vec_env(ENV_ID, n_envs=2, seed=0),
+        n_steps=40,
+        batch_size=40,
+        n_epochs=1,
+        policy_kwargs=small_policy,
     )
     log = str(tmp_path / "log.jsonl")
     model.learn(160, callback=MetaEvalCallback(ENV_ID, eval_freq=60, n_tasks=1, n_episodes=1, log_path=log))
@@ -52,7 +50,8 @@ def test_callback_keeps_its_schedule_across_a_resume(tmp_path):
     assert [json.loads(line)["timesteps"] for line in open(log)] == [120, 240]
 
 
-def test_callback_breaks_success_ties_by_return(model, tmp_path, monkeypatch):
+def test_callback_breaks_success_ties_by_return(small_model, tmp_path, monkeypatch):
+    model = small_model
     """Equal success (MetaWorld saturates): the higher mean return is kept; an equal rank keeps the first."""
     import sb3_trmrl.callbacks as callbacks_module
 

@@ -24,8 +24,8 @@ SMALL = {"preset": "cpu", "d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedf
 
 
 @pytest.fixture(scope="module")
-def model() -> PPO:
-    return PPO("TrMRLPolicy", ENV_ID, n_steps=40, batch_size=40, n_epochs=1, seed=0, policy_kwargs=SMALL)
+def model(small_model: PPO) -> PPO:
+    return small_model
 
 
 def test_protocol_shapes_and_reproducibility(model):
