@@ -13,7 +13,6 @@ import argparse
 import json
 import platform
 import sys
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +23,7 @@ import optuna
 import torch as th
 from optuna.trial import FrozenTrial, TrialState
 
-from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, make_storage, record_worker, retry_callback
+from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, fail_stale_trials, make_storage, record_worker, retry_callback
 from sb3_trmrl.utils import check_choice
 
 __all__ = ["STUDIES", "AblationStudy", "Variant", "main", "report", "run_points", "study_variants"]
@@ -197,7 +196,7 @@ def _untried_points(grid: AblationStudy, study: optuna.Study) -> list[tuple[str,
 
 def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float:
     """One point: train (or resume) its run, meta-test its final model under the paper's protocol; the trial's value."""
-    from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, evaluate_meta
+    from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalResult, evaluate_meta
     from sb3_trmrl.run_folders import RunFolderLock
     from sb3_trmrl.training import CONFIG_DIR, METHODS, Run, evaluate_string, load_hyperparams, train
 
@@ -231,22 +230,14 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
             overrides=overrides if not has_checkpoint else None,
             extra_config={"ablation": {"study": grid.study, "variant": label, **variant.params()}},
         )
-    run = Run.from_folder(folder)
     result_path = folder / "meta_test.json"
-    if not result_path.exists():
-        protocol = META_TEST_PROTOCOLS["paper"]
-        result = evaluate_meta(
-            run.load_model(device=device),
-            grid.env_id,
-            n_tasks=protocol.n_tasks,
-            n_episodes=protocol.n_episodes,
-            deterministic=protocol.deterministic,
-            **run.meta_test_kwargs(),
-        )
-        result_path.write_text(json.dumps(result.to_dict(), indent=2))
-    final = json.loads(result_path.read_text())
-    values = final["success_per_episode"] if final.get("success_per_episode") is not None else final["returns_per_episode"]
-    return float(np.mean(values))
+    if result_path.exists():
+        return MetaEvalResult.from_dict(json.loads(result_path.read_text())).score()
+    run = Run.from_folder(folder)
+    model = run.load_model(device=device)
+    result = evaluate_meta(model, grid.env_id, **META_TEST_PROTOCOLS["paper"].kwargs(), **run.meta_test_kwargs())
+    result.save(result_path)
+    return result.score()
 
 
 def _retry_failed(study: optuna.Study, trial: FrozenTrial) -> None:
@@ -265,11 +256,10 @@ def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None
     :param max_points: stop after this many points (None: until the grid is done)
     :return: the number of points this call ran
     """
-    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)  # fail_stale_trials
     study = grid.open()
     done = 0
     while max_points is None or done < max_points:
-        optuna.storages.fail_stale_trials(study)  # a dead worker's point is queued again before the grid is read
+        fail_stale_trials(study)  # a dead worker's point is queued again before the grid is read
         waiting = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
         untried = _untried_points(grid, study)
         if not waiting and not untried:
@@ -311,6 +301,7 @@ def report(grid: AblationStudy, output: str | Path, n_points: int = 50) -> dict[
     :param n_points: points of the common step grid
     :return: the report
     """
+    from sb3_trmrl.evaluation import MetaEvalResult
     from sb3_trmrl.plots import pyplot, read_progress, set_env_steps_axis
 
     output = Path(output)
@@ -325,9 +316,8 @@ def report(grid: AblationStudy, output: str | Path, n_points: int = 50) -> dict[
             curve = read_progress(folder, key)
             if not len(curve[0]):
                 continue
-            final = json.loads((folder / "meta_test.json").read_text())
-            per_episode = final["success_per_episode"] if metaworld else final["returns_per_episode"]
-            finished.setdefault(variant.label, []).append((seed, curve, round(float(np.mean(per_episode)), 6)))
+            final = MetaEvalResult.from_dict(json.loads((folder / "meta_test.json").read_text()))
+            finished.setdefault(variant.label, []).append((seed, curve, round(final.score(), 6)))
     # one grid of env steps for every line, from the first step that every run has logged (its first update)
     first = max([int(curve[0][0]) for points in finished.values() for _, curve, _ in points], default=grid.budget)
     steps = np.unique(np.linspace(first, grid.budget, n_points).round().astype(int))

@@ -166,8 +166,7 @@ class MetaEvalCallback(BaseCallback):
         self.env_id, self.eval_freq = env_id, check_positive_int("eval_freq", eval_freq)
         self.n_tasks, self.n_episodes = check_positive_int("n_tasks", n_tasks), check_positive_int("n_episodes", n_episodes)
         check_choice("split", split, SPLITS)
-        owned = EVALUATION_OWNED_KEYS
-        self.env_kwargs = {key: value for key, value in (env_kwargs or {}).items() if key not in owned}
+        self.env_kwargs = {key: value for key, value in (env_kwargs or {}).items() if key not in EVALUATION_OWNED_KEYS}
         self.split, self.wrapper_class, self.deterministic, self.seed = split, wrapper_class, deterministic, seed
         self.best_model_save_path, self.log_path = best_model_save_path, log_path
         self.best_rank = (-np.inf, -np.inf)
@@ -207,9 +206,7 @@ class MetaEvalCallback(BaseCallback):
         if result.success_per_episode is not None:
             for k, value in enumerate(result.success_per_episode):
                 self.logger.record(f"{prefix}/success_ep{k + 1}", value)
-        score = float(
-            np.mean(result.success_per_episode if result.success_per_episode is not None else result.returns_per_episode)
-        )
+        score = result.score()
         if self.verbose:
             returns = np.round(result.returns_per_episode, 2).tolist()
             print(f"Meta-eval at {self.num_timesteps} steps: returns per episode {returns}")
@@ -218,12 +215,13 @@ class MetaEvalCallback(BaseCallback):
             os.makedirs(os.path.dirname(self.log_path) or ".", exist_ok=True)
             with open(self.log_path, "a") as file:
                 file.write(json.dumps(record) + "\n")
-        if meta_eval_rank(record) > self.best_rank:
-            self.best_rank = meta_eval_rank(record)
-            if self.best_model_save_path is not None:
-                os.makedirs(self.best_model_save_path, exist_ok=True)
-                self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+        rank = meta_eval_rank(record)
+        if rank > self.best_rank:
+            self.best_rank = rank
+            if self.best_model_save_path is not None:  # crash-safe as the checkpoints: the stats first, then the zip
                 normalization = unwrap_vec_normalize(self.training_env)
                 if normalization is not None:
-                    normalization.save(os.path.join(self.best_model_save_path, "best_model_vecnormalize.pkl"))
+                    path = os.path.join(self.best_model_save_path, "best_model_vecnormalize.pkl")
+                    save_normalization_atomically(normalization, path)
+                save_model_atomically(self.model, os.path.join(self.best_model_save_path, "best_model.zip"))
         return result

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import ast
-import json
 import os
 import sys
 import time
@@ -122,14 +121,8 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
     print(result.table())
     print(f"({time.perf_counter() - start:.1f} s)")
     default = "meta_test.json" if args.protocol == "paper" else f"meta_test_{args.protocol}.json"  # plot reads the first
-    output = Path(args.output) if args.output else model_path.parent / default
-    with open(output, "w") as file:
-        json.dump(result.to_dict(), file, indent=2)
+    output = result.save(Path(args.output) if args.output else model_path.parent / default)
     print(f"Wrote {output}")
-    if args.features and result.features is not None and result.feature_tasks is not None:
-        np.savez_compressed(
-            output.with_name(output.stem + "_features.npz"), features=result.features, feature_tasks=result.feature_tasks
-        )
     return result.to_dict()
 
 
@@ -256,22 +249,9 @@ def _main_job(args: argparse.Namespace) -> None:
         meta_eval_freq=args.eval_freq,
     )
     print(f"Trained in {time.perf_counter() - start:.0f} s; run folder: {run.folder}")
-    result = evaluate_meta(
-        model,
-        args.env_id,
-        n_tasks=protocol.n_tasks,
-        n_episodes=protocol.n_episodes,
-        deterministic=protocol.deterministic,
-        record_features=True,
-        **run.meta_test_kwargs(),
-    )
+    result = evaluate_meta(model, args.env_id, record_features=True, **protocol.kwargs(), **run.meta_test_kwargs())
     print(result.table())
-    with open(run.folder / "meta_test.json", "w") as file:
-        json.dump(result.to_dict(), file, indent=2)
-    if result.features is not None and result.feature_tasks is not None:
-        np.savez_compressed(
-            run.folder / "meta_test_features.npz", features=result.features, feature_tasks=result.feature_tasks
-        )
+    result.save(run.folder / "meta_test.json")
     bound = memoryless_bound(args.env_id, run.eval_env_kwargs())
     if bound is not None:
         returns = np.asarray(result.returns_per_episode)

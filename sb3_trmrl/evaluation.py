@@ -9,6 +9,7 @@ import json
 import os
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -85,10 +86,10 @@ class MetaTestProtocol:
         }
 
 
-#: The paper's meta-tests (reference §5). ``"paper"`` is its fast-adaptation test, :func:`evaluate_meta`'s
-#: default and this project's protocol everywhere; ``"paper_metaworld"`` is what the official code's MetaWorld
-#: ``MetaEvaluator`` runs (10 test tasks, 10 exploration then 10 evaluation episodes, sampled actions), under
-#: which the paper reports MetaWorld success.
+#: The paper's meta-tests (its experiments; the official code's ``OnlineMetaEvaluator`` and ``MetaEvaluator``).
+#: ``"paper"`` is its fast-adaptation test, :func:`evaluate_meta`'s default and this project's protocol
+#: everywhere; ``"paper_metaworld"`` is what the official code's MetaWorld ``MetaEvaluator`` runs (10 test tasks,
+#: 10 exploration then 10 evaluation episodes, sampled actions), under which the paper reports MetaWorld success.
 META_TEST_PROTOCOLS: dict[str, MetaTestProtocol] = {
     "paper": MetaTestProtocol(
         n_tasks=20,
@@ -168,6 +169,27 @@ class MetaEvalResult:
         data = dict(data)
         data["reward_per_step"] = [np.nan if value is None else value for value in data["reward_per_step"]]
         return cls(**data)
+
+    def score(self) -> float:
+        """The mean success over the trial's episodes, else (no success reported) the mean return."""
+        per_episode = self.success_per_episode if self.success_per_episode is not None else self.returns_per_episode
+        return float(np.mean(per_episode))
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """
+        Write :meth:`to_dict` as JSON to ``path`` and, when the result holds features, ``<stem>_features.npz``
+        beside it (what ``sb3-trmrl plot`` reads for the PCA plot).
+
+        :param path: the JSON path
+        :return: the path
+        """
+        path = Path(path)
+        path.write_text(json.dumps(self.to_dict(), indent=2))
+        if self.features is not None and self.feature_tasks is not None:
+            np.savez_compressed(
+                path.with_name(path.stem + "_features.npz"), features=self.features, feature_tasks=self.feature_tasks
+            )
+        return path
 
     def evaluation_success(self) -> float | None:
         """
@@ -284,7 +306,7 @@ def evaluate_meta(
 ) -> MetaEvalResult:
     """
     The paper's meta-test protocol: for each of ``n_tasks`` held-out tasks, one trial of ``n_episodes``
-    sequential episodes with frozen parameters (reference §5: 20 tasks × 6 episodes, deterministic). The
+    sequential episodes with frozen parameters (the paper's fast-adaptation test: 20 tasks × 6 episodes, deterministic). The
     official code's MetaWorld protocol is ``**META_TEST_PROTOCOLS["paper_metaworld"].kwargs()``.
 
     Tasks run side by side in one ``DummyVecEnv`` (see :func:`make_eval_vec_env` for which tasks), so the

@@ -22,8 +22,8 @@ from sb3_trmrl.utils import check_choice
 
 __all__ = ["PRESETS", "VALUE_FUNCTIONS", "TrMRLHeads", "TrMRLPolicy", "register_policy_alias"]
 
-#: Transformer sizes. ``paper_mujoco`` / ``paper_metaworld`` are the paper's (reference §1.3); ``cpu`` is ours,
-#: small enough for multi-million-step runs on a 2-core CPU.
+#: Transformer sizes. ``paper_mujoco`` / ``paper_metaworld`` are the paper's (the official repository's README
+#: commands); ``cpu`` is ours, small enough for multi-million-step runs on a 2-core CPU.
 PRESETS: dict[str, dict[str, int]] = {
     "paper_mujoco": {"d_model": 128, "n_heads": 16, "n_layers": 4, "dim_feedforward": 512},
     "paper_metaworld": {"d_model": 32, "n_heads": 4, "n_layers": 4, "dim_feedforward": 128},

@@ -27,6 +27,7 @@ __all__ = [
     "DEFAULT_HEARTBEAT_INTERVAL",
     "MAX_RETRY",
     "HeartbeatJournalStorage",
+    "fail_stale_trials",
     "load_trial",
     "make_storage",
     "rdb_url",
@@ -100,6 +101,18 @@ def retry_callback() -> Callable[[optuna.Study, FrozenTrial], None]:
     with warnings.catch_warnings():  # Optuna marks heartbeats experimental; this project depends on them on purpose
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         return callback_class(max_retry=MAX_RETRY)
+
+
+def fail_stale_trials(study: optuna.Study) -> None:
+    """
+    Optuna's ``fail_stale_trials``: the RUNNING trials of dead workers become ``FAIL`` and the storage's retry callback
+    queues them again (Optuna calls it experimental; this project relies on it, so the warning is not shown).
+
+    :param study: the study
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        optuna.storages.fail_stale_trials(study)
 
 
 def rdb_url(url: str) -> str:

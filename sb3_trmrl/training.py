@@ -76,6 +76,8 @@ METHODS: dict[str, tuple[str, str]] = {
     "rl2": ("ppo_lstm", "ppo_lstm.yml"),  # RL²: RecurrentPPO over the same tokens, memory across the trial
 }
 _UNSUPPORTED_KEYS = ("frame_stack", "vec_env_wrapper", "callback")
+#: the entry keys that the zoo (and :meth:`Run.make_env`) read, not the algorithm
+_ZOO_KEYS = ("n_envs", "n_timesteps", "normalize", "env_kwargs", "env_wrapper", "monitor_kwargs")
 
 
 def load_hyperparams(conf_file: str | os.PathLike, env_id: str) -> dict[str, Any]:
@@ -194,8 +196,8 @@ class Run:
 
     def eval_env_kwargs(self) -> dict[str, Any]:
         """The run's env kwargs without the trial settings that the meta-evaluation sets itself."""
-        owned = EVALUATION_OWNED_KEYS
-        return {key: value for key, value in (self.hyperparams.get("env_kwargs") or {}).items() if key not in owned}
+        env_kwargs = self.hyperparams.get("env_kwargs") or {}
+        return {key: value for key, value in env_kwargs.items() if key not in EVALUATION_OWNED_KEYS}
 
     def env_kwargs_in_effect(self) -> dict[str, Any]:
         """:meth:`eval_env_kwargs` over the id's registered kwargs: what its evaluation envs are built with."""
@@ -292,7 +294,7 @@ class Run:
     def algo_kwargs(self) -> dict[str, Any]:
         """Constructor kwargs of the algorithm (what remains of the entry after the zoo's own keys)."""
         kwargs = dict(self.hyperparams)
-        for key in ("n_envs", "n_timesteps", "normalize", "env_kwargs", "env_wrapper", "monitor_kwargs"):
+        for key in _ZOO_KEYS:
             kwargs.pop(key, None)
         for key in _UNSUPPORTED_KEYS:
             if key in kwargs:
@@ -313,9 +315,8 @@ def _check_algo_kwargs(algo_class: type[BaseAlgorithm], kwargs: dict[str, Any]) 
     allowed = set(inspect.signature(algo_class.__init__).parameters) - {"self", "env", "kwargs"}
     unknown = sorted(set(kwargs) - allowed)
     if unknown:
-        zoo_keys = ("n_envs", "n_timesteps", "normalize", "env_kwargs", "env_wrapper", "monitor_kwargs")
         raise ValueError(
-            f"Unknown config key(s) {unknown!r} for {algo_class.__name__}; allowed: {sorted(allowed | set(zoo_keys))!r}"
+            f"Unknown config key(s) {unknown!r} for {algo_class.__name__}; allowed: {sorted(allowed | set(_ZOO_KEYS))!r}"
         )
 
 
@@ -347,12 +348,16 @@ def _check_positive(name: str, value: int | None) -> None:
 
 @dataclass
 class _Start:
-    """Where a run starts: its folder (claimed), its settings, its budget and the checkpoint it resumes from."""
+    """
+    Where a run starts: its folder (claimed), its settings, its budget, the checkpoint it resumes from and, for a
+    resumed run, its ``config.yml`` as saved.
+    """
 
     run: Run
     lock: RunFolderLock
     total: int
     checkpoint: Checkpoint | None
+    saved_config: dict[str, Any] | None = None
 
 
 def _resumed_run(
@@ -364,18 +369,18 @@ def _resumed_run(
         raise ValueError(f"--resume: no run to resume in {folder} (no config.yml)")
     lock = RunFolderLock(folder).acquire()
     try:
-        saved = Run.from_folder(folder)
-        hyperparams = {**saved.hyperparams, **overrides}  # the saved settings, not this call's config file
+        with open(folder / "config.yml") as file:
+            config = yaml.safe_load(file)
+        hyperparams = {**config["hyperparams"], **overrides}  # the saved settings, not this call's config file
         normalizes = bool(evaluate_string(hyperparams.get("normalize", False)))
         checkpoint = latest_loadable_checkpoint(folder / "checkpoints", normalizes)
         if checkpoint is None:
             raise ValueError(f"--resume: no checkpoint that loads in {folder / 'checkpoints'}")
         if checkpoint.stats_path is not None and not normalizes:
             raise ValueError(f"{checkpoint.stats_path} holds VecNormalize stats but the run's config has no 'normalize'")
-        with open(folder / "config.yml") as file:
-            saved_total = yaml.safe_load(file).get("n_timesteps")
+        saved_total = config.get("n_timesteps")
         total = n_timesteps if n_timesteps is not None else int(saved_total or float(hyperparams.get("n_timesteps", 1e6)))
-        return _Start(Run(env_id, method, saved.algo, hyperparams, seed, folder), lock, total, checkpoint)
+        return _Start(Run(env_id, method, config["algo"], hyperparams, seed, folder), lock, total, checkpoint, config)
     except BaseException:
         lock.release()
         raise
@@ -450,9 +455,8 @@ def _write_config_and_logger(model: BaseAlgorithm, start: _Start, verbose: int, 
         "hyperparams": run.hyperparams,
         **(extra or {}),
     }
-    if start.checkpoint is not None:  # what the run was started with (a study trial, say) stays on record
-        with open(run.folder / "config.yml") as file:
-            saved = {**yaml.safe_load(file), **saved}
+    if start.saved_config is not None:  # what the run was started with (a study trial, say) stays on record
+        saved = {**start.saved_config, **saved}
     write_atomically(run.folder / "config.yml", lambda file: file.write(yaml.safe_dump(saved).encode()))
     model.set_logger(configure(str(run.folder), ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]))
 
@@ -579,10 +583,9 @@ def _steps_to_learn(model: BaseAlgorithm, total: int) -> int:
     (a rollout is never cut), and the progress bar then ends at its total.
     """
     remaining = max(total - model.num_timesteps, 0)
-    rollout = getattr(model, "n_steps", None)
-    if not isinstance(model, OnPolicyAlgorithm) or not isinstance(rollout, int):
+    if not isinstance(model, OnPolicyAlgorithm):
         return remaining
-    per_update = rollout * model.n_envs
+    per_update = model.n_steps * model.n_envs
     return -(-remaining // per_update) * per_update
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import importlib
 import runpy
 import sys
-import warnings
 from typing import TYPE_CHECKING, Any
 
 from sb3_trmrl.policies import VALUE_FUNCTIONS
@@ -199,7 +198,7 @@ def optimize(argv: list[str]) -> None:
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
 
     import sb3_trmrl  # noqa: F401  (registers the env ids and the policy alias)
-    from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, make_storage, record_worker
+    from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, fail_stale_trials, make_storage, record_worker
 
     argv = list(argv)
     interval_text = _pop_option(argv, "--heartbeat-interval")
@@ -229,9 +228,7 @@ def optimize(argv: list[str]) -> None:
         if storage is not None:
             kwargs["storage"] = storage
         study = zoo_create_study(*args, **kwargs)
-        with warnings.catch_warnings():  # experimental in Optuna, relied on here
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            optuna.storages.fail_stale_trials(study)  # before the zoo counts trials: a dead worker's trial is not live
+        fail_stale_trials(study)  # before the zoo counts trials: a dead worker's trial is not live
         return study
 
     if "-optimize" not in argv and "--optimize-hyperparameters" not in argv:

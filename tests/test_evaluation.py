@@ -118,7 +118,7 @@ def test_protocol_presets_are_the_papers():
         "n_episodes": 6,
         "deterministic": True,
         "n_exploration_episodes": 0,
-    }  # reference §5
+    }  # the paper's fast-adaptation test
     defaults = inspect.signature(evaluate_meta).parameters
     assert {key: defaults[key].default for key in META_TEST_PROTOCOLS["paper"].kwargs()} == (
         META_TEST_PROTOCOLS["paper"].kwargs()
