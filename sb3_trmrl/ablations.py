@@ -12,7 +12,9 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import shutil
 import sys
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +23,7 @@ from typing import Any
 import numpy as np
 import optuna
 import torch as th
+import yaml
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, fail_stale_trials, make_storage, record_worker, retry_callback
@@ -194,8 +197,65 @@ def _untried_points(grid: AblationStudy, study: optuna.Study) -> list[tuple[str,
     return [(label, seed) for label in grid.labels for seed in grid.seeds if (label, seed) not in states]
 
 
+def _settings(config: dict[str, Any]) -> Any:
+    """What a run trains, from its ``config.yml`` content: defaults, presets and registered env kwargs filled in."""
+    from sb3_trmrl.envs import effective_env_kwargs
+    from sb3_trmrl.policies import effective_policy_kwargs
+    from sb3_trmrl.training import evaluate_string
+
+    hyperparams = dict(config["hyperparams"])
+    hyperparams["policy_kwargs"] = effective_policy_kwargs(evaluate_string(hyperparams.get("policy_kwargs")) or {})
+    hyperparams["env_kwargs"] = effective_env_kwargs(config["env_id"], hyperparams.get("env_kwargs") or {})
+    settings = {key: config[key] for key in ("env_id", "method", "algo", "seed", "n_timesteps")}
+    return json.loads(json.dumps({**settings, "hyperparams": hyperparams}, default=str))  # tuples as lists
+
+
+def _same_finished_run(grid: AblationStudy, folder: Path, config: dict[str, Any]) -> Path | None:
+    """
+    A finished point of any study in ``grid.log_folder`` that trains what ``config`` trains (the base architecture is
+    a variant of several studies: 8 heads, N = 5 and T-Fixup are the same run), or None.
+    """
+    wanted = _settings(config)
+    pattern = f"*_{grid.env_id}/*/trmrl/{folder.name}"
+    for candidate in sorted(grid.log_folder.glob(pattern)):
+        if candidate == folder or not all((candidate / name).exists() for name in ("model.zip", "meta_test.json")):
+            continue
+        saved = yaml.safe_load((candidate / "config.yml").read_text())
+        if not saved.get("same_run_as") and _settings(saved) == wanted:
+            return candidate
+    return None
+
+
+def _copy_finished_run(source: Path, folder: Path, record: dict[str, Any], log_folder: Path) -> None:
+    """
+    Copy a finished run into ``folder`` (held by the caller's lock) without its checkpoints: its model last and its
+    meta-test after it, each written atomically, so a kill mid-copy leaves a point that is copied again or re-tested.
+    ``config.yml`` records the source as ``same_run_as``, relative to ``log_folder``.
+    """
+    from sb3_trmrl.checkpoints import write_atomically
+
+    def copy(path: Path) -> None:
+        with open(path, "rb") as original:
+            write_atomically(folder / path.relative_to(source), lambda file: shutil.copyfileobj(original, file))
+
+    last = ("model.zip", "meta_test.json")
+    for path in sorted(source.rglob("*")):
+        parts = path.relative_to(source).parts
+        if path.is_file() and parts[0] not in ("checkpoints", ".lock", *last) and not path.name.startswith("."):
+            copy(path)
+    config = yaml.safe_load((source / "config.yml").read_text())
+    config.update(record, same_run_as=source.relative_to(log_folder).as_posix())
+    write_atomically(folder / "config.yml", lambda file: file.write(yaml.safe_dump(config).encode()))
+    for name in last:
+        copy(source / name)
+
+
 def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float:
-    """One point: train (or resume) its run, meta-test its final model under the paper's protocol; the trial's value."""
+    """
+    One point: train (or resume) its run, meta-test its final model under the paper's protocol; the trial's value.
+    A point that trains what a finished point of another study trained is a copy of that run.
+    """
+    from sb3_trmrl.checkpoints import find_checkpoints
     from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalResult, evaluate_meta
     from sb3_trmrl.run_folders import RunFolderLock
     from sb3_trmrl.training import CONFIG_DIR, METHODS, Run, evaluate_string, load_hyperparams, train
@@ -204,40 +264,53 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
     seed = trial.suggest_categorical("seed", grid.seeds)
     variant = grid.variant(label)
     folder = grid.run_folder(label, seed)
+    name = f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}"
     record_worker(trial, folder)
     log_folder = folder.parent.parent  # train() puts the run in <log_folder>/trmrl/<env_id>_<seed>
+    started = time.monotonic()
     if not (folder / "model.zip").exists():
         lock = RunFolderLock(folder)
         if not lock.try_acquire():  # another worker took the same point at the same moment: it finishes it
             raise optuna.TrialPruned(f"{folder} is in use by a live process ({lock.holder()})")
-        lock.release()
+        record = {"ablation": {"study": grid.study, "variant": label, **variant.params()}}
+        checkpoints = find_checkpoints(folder / "checkpoints")
         entry = load_hyperparams(CONFIG_DIR / METHODS["trmrl"][1], grid.env_id)
         overrides = {
             "policy_kwargs": {**(evaluate_string(entry.get("policy_kwargs")) or {}), **variant.policy_kwargs},
             "env_kwargs": {**(entry.get("env_kwargs") or {}), **variant.env_kwargs},
         }
-        has_checkpoint = any((folder / "checkpoints").glob("rl_model_*_steps.zip"))
-        train(
-            grid.env_id,
-            seed=seed,
-            n_timesteps=grid.budget,
-            log_folder=log_folder,
-            save_freq=grid.save_freq,
-            resume=has_checkpoint,
-            progress_bar=False,
-            device=device,
-            verbose=0,
-            overrides=overrides if not has_checkpoint else None,
-            extra_config={"ablation": {"study": grid.study, "variant": label, **variant.params()}},
-        )
+        algo = METHODS["trmrl"][0]
+        config = {"env_id": grid.env_id, "method": "trmrl", "algo": algo, "seed": seed, "n_timesteps": grid.budget}
+        same = None if checkpoints else _same_finished_run(grid, folder, {**config, "hyperparams": {**entry, **overrides}})
+        if same is not None:
+            _copy_finished_run(same, folder, record, grid.log_folder)
+            lock.release()
+            print(f"{name}: the same settings as {same}, copied", flush=True)
+        else:
+            lock.release()
+            print(f"{name}: training from step {checkpoints[0].steps if checkpoints else 0} of {grid.budget}", flush=True)
+            train(
+                grid.env_id,
+                seed=seed,
+                n_timesteps=grid.budget,
+                log_folder=log_folder,
+                save_freq=grid.save_freq,
+                resume=bool(checkpoints),
+                progress_bar=False,
+                device=device,
+                verbose=0,
+                overrides=overrides if not checkpoints else None,
+                extra_config=record,
+            )
     result_path = folder / "meta_test.json"
-    if result_path.exists():
-        return MetaEvalResult.from_dict(json.loads(result_path.read_text())).score()
-    run = Run.from_folder(folder)
-    model = run.load_model(device=device)
-    result = evaluate_meta(model, grid.env_id, **META_TEST_PROTOCOLS["paper"].kwargs(), **run.meta_test_kwargs())
-    result.save(result_path)
-    return result.score()
+    if not result_path.exists():
+        run = Run.from_folder(folder)
+        model = run.load_model(device=device)
+        result = evaluate_meta(model, grid.env_id, **META_TEST_PROTOCOLS["paper"].kwargs(), **run.meta_test_kwargs())
+        result.save(result_path)
+    score = MetaEvalResult.from_dict(json.loads(result_path.read_text())).score()
+    print(f"{name}: held-out meta-test {score:.4g} ({time.monotonic() - started:.0f} s)", flush=True)
+    return score
 
 
 def _retry_failed(study: optuna.Study, trial: FrozenTrial) -> None:
@@ -291,23 +364,30 @@ def _bootstrap_interval(values: np.ndarray, n_resamples: int = 2000, seed: int =
     return np.percentile(means, 2.5, axis=0), np.percentile(means, 97.5, axis=0)
 
 
-def report(grid: AblationStudy, output: str | Path, n_points: int = 50) -> dict[str, Any]:
+def report(
+    grid: AblationStudy, output: str | Path, n_points: int = 50, references: dict[str, float] | None = None
+) -> dict[str, Any]:
     """
     ``OUT.json`` and ``OUT.png`` from the finished points: per variant, the meta-training curve of each seed on a common
-    grid of env steps, and the held-out meta-test of each seed's final model (the paper's protocol).
+    grid of env steps, and the held-out meta-test of each seed's final model (the paper's protocol). The figure's
+    left panel draws the curves (mean over seeds, 95 % bootstrap band), its right panel each seed's meta-test with
+    the ``references`` as dashed lines.
 
     :param grid: the ablation grid
     :param output: the JSON path (the PNG goes beside it)
     :param n_points: points of the common step grid
+    :param references: label -> meta-test score of a reference (a memoryless policy, an oracle), drawn on the
+        meta-test panel and recorded in the JSON
     :return: the report
     """
     from sb3_trmrl.evaluation import MetaEvalResult
-    from sb3_trmrl.plots import pyplot, read_progress, set_env_steps_axis
+    from sb3_trmrl.plots import read_progress
 
     output = Path(output)
     metaworld = "ML1" in grid.env_id or "ML45" in grid.env_id
     key = "rollout/success_rate" if metaworld else "rollout/ep_rew_mean"
     finished: dict[str, list[tuple[int, tuple[np.ndarray, np.ndarray], float]]] = {}
+    copies: dict[str, dict[int, str]] = {}
     for variant in grid.variants:
         for seed in grid.seeds:
             folder = grid.run_folder(variant.label, seed)
@@ -318,6 +398,9 @@ def report(grid: AblationStudy, output: str | Path, n_points: int = 50) -> dict[
                 continue
             final = MetaEvalResult.from_dict(json.loads((folder / "meta_test.json").read_text()))
             finished.setdefault(variant.label, []).append((seed, curve, round(final.score(), 6)))
+            source = (yaml.safe_load((folder / "config.yml").read_text()) or {}).get("same_run_as")
+            if source:
+                copies.setdefault(variant.label, {})[seed] = source
     # one grid of env steps for every line, from the first step that every run has logged (its first update)
     first = max([int(curve[0][0]) for points in finished.values() for _, curve, _ in points], default=grid.budget)
     steps = np.unique(np.linspace(first, grid.budget, n_points).round().astype(int))
@@ -332,6 +415,7 @@ def report(grid: AblationStudy, output: str | Path, n_points: int = 50) -> dict[
                 "steps": steps.tolist(),
                 "curves": [np.interp(steps, *curve).round(6).tolist() for _, curve, _ in points],
                 "final": [final for _, _, final in points],
+                "same_run_as": copies.get(variant.label, {}),
             }
         )
     result = {
@@ -343,6 +427,7 @@ def report(grid: AblationStudy, output: str | Path, n_points: int = 50) -> dict[
             " last 100 trials); final: held-out meta-test of the final model, 20 tasks x 6 episodes, mean over episodes"
         ),
         "variants": variants,
+        "references": dict(references or {}),
         "command": " ".join(["sb3-trmrl", "ablate", *sys.argv[2:]]) if sys.argv[1:2] == ["ablate"] else " ".join(sys.argv),
         "machine": {
             "platform": platform.platform(),
@@ -353,28 +438,55 @@ def report(grid: AblationStudy, output: str | Path, n_points: int = 50) -> dict[
     }
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(json.dumps(result, indent=2))
-    plt = pyplot()
-    figure, axis = plt.subplots(figsize=(7, 4.5))
-    for entry in variants:
-        if not entry["curves"]:
-            continue
-        values = np.array(entry["curves"])
-        (line,) = axis.plot(steps, values.mean(axis=0), label=f"{entry['label']} ({len(entry['seeds'])} seeds)")
-        if len(values) > 1:
-            low, high = _bootstrap_interval(values)
-            axis.fill_between(steps, low, high, color=line.get_color(), alpha=0.2)
-    axis.set(
-        title=f"{grid.study} ablation on {grid.env_id}\nmean over seeds, band: 95 % bootstrap interval",
-        ylabel="training success rate" if metaworld else "training return per trial",
-    )
-    set_env_steps_axis(axis)
-    axis.grid(alpha=0.3)
-    if axis.lines:
-        axis.legend(title=STUDIES[grid.study][1].split(" (")[0], fontsize=8)
-    figure.tight_layout()
-    figure.savefig(output.with_suffix(".png"), dpi=120)
-    plt.close(figure)
+    _plot_report(result, output.with_suffix(".png"), metaworld)
     return result
+
+
+def _plot_report(result: dict[str, Any], output: Path, metaworld: bool) -> None:
+    """The report's figure: meta-training curves on the left, each seed's held-out meta-test on the right."""
+    from sb3_trmrl.plots import pyplot, set_env_steps_axis
+
+    plt = pyplot()
+    figure, (curves, finals) = plt.subplots(1, 2, figsize=(10, 4.5), gridspec_kw={"width_ratios": [2.2, 1]})
+    labels = []
+    for index, entry in enumerate(result["variants"]):
+        color = f"C{index % 10}"
+        labels.append(entry["label"])
+        if entry["curves"]:
+            values = np.array(entry["curves"])
+            seeds = f"{len(values)} seed{'s' * (len(values) != 1)}"
+            curves.plot(entry["steps"], values.mean(axis=0), color=color, label=f"{entry['label']} ({seeds})")
+            if len(values) > 1:
+                low, high = _bootstrap_interval(values)
+                curves.fill_between(entry["steps"], low, high, color=color, alpha=0.2)
+        if entry["final"]:
+            finals.scatter([index] * len(entry["final"]), entry["final"], color=color, alpha=0.6, s=18)
+            finals.plot([index - 0.3, index + 0.3], [np.mean(entry["final"])] * 2, color=color, linewidth=2)
+    for number, (label, value) in enumerate(result["references"].items()):
+        finals.axhline(value, color="0.4", linestyle=("--", ":", "-.")[number % 3], linewidth=1, label=label)
+    metric = "success rate" if metaworld else "return per trial"
+    curves.set(
+        title=f"{result['study']} ablation on {result['env_id']}: meta-training\nmean over seeds, band: 95 % bootstrap",
+        ylabel=f"training {metric}",
+    )
+    set_env_steps_axis(curves)
+    finals.set(
+        title="held-out meta-test of the final models\ndots: seeds, bars: mean",
+        ylabel="success rate" if metaworld else "return per episode",
+        xticks=range(len(labels)),
+        xticklabels=labels,
+        xlim=(-0.6, len(labels) - 0.4),
+    )
+    for axis in (curves, finals):
+        axis.grid(alpha=0.3)
+        axis.title.set_fontsize(9)
+    if curves.lines:
+        curves.legend(title=STUDIES[result["study"]][1].split(" (")[0], fontsize=8)
+    if result["references"]:
+        finals.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(output, dpi=120)
+    plt.close(figure)
 
 
 def _seeds(text: str) -> list[int]:
@@ -382,6 +494,16 @@ def _seeds(text: str) -> list[int]:
         return [int(part) for part in text.split(",") if part.strip()]
     except ValueError as error:
         raise argparse.ArgumentTypeError(f"not a comma-separated list of seeds: {text!r}") from error
+
+
+def _reference(text: str) -> tuple[str, float]:
+    label, _, value = text.rpartition("=")
+    try:
+        if not label.strip():
+            raise ValueError
+        return label.strip(), float(value)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"not LABEL=SCORE: {text!r}") from error
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -405,6 +527,14 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--heartbeat-interval", type=int, default=DEFAULT_HEARTBEAT_INTERVAL, help="seconds (default 60)")
     parser.add_argument("--max-points", type=int, default=None, help="run at most this many points, then stop")
     parser.add_argument("--report", default=None, help="write OUT.json and OUT.png from the finished points; train nothing")
+    parser.add_argument(
+        "--reference",
+        action="append",
+        type=_reference,
+        default=[],
+        metavar="LABEL=SCORE",
+        help="with --report: a reference meta-test score to draw (repeatable), e.g. 'memoryless MLP=-204.9'",
+    )
     parser.add_argument("--device", default="auto")
     return parser
 
@@ -415,7 +545,10 @@ def main(argv: list[str] | None = None) -> None:
     from sb3_trmrl.evaluation import check_env_id
     from sb3_trmrl.training import CONFIG_DIR, evaluate_string, load_hyperparams
 
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.reference and not args.report:
+        parser.error("--reference goes with --report")
     check_env_id(args.env_id)
     entry = load_hyperparams(CONFIG_DIR / "ppo.yml", args.env_id)
     base = evaluate_string(entry.get("policy_kwargs")) or {}
@@ -436,7 +569,7 @@ def main(argv: list[str] | None = None) -> None:
         args.study_name,
     )
     if args.report:
-        result = report(grid, args.report)
+        result = report(grid, args.report, references=dict(args.reference))
         print(
             f"Wrote {args.report} and {Path(args.report).with_suffix('.png')}: "
             + ", ".join(f"{v['label']} ({len(v['seeds'])} seeds)" for v in result["variants"])

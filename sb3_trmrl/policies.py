@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 from functools import partial
 from typing import Any
@@ -20,7 +21,7 @@ from sb3_trmrl.schedules import lr_scaled
 from sb3_trmrl.torch_layers import CurrentTokenExtractor, TrMRLExtractor
 from sb3_trmrl.utils import check_choice
 
-__all__ = ["PRESETS", "VALUE_FUNCTIONS", "TrMRLHeads", "TrMRLPolicy", "register_policy_alias"]
+__all__ = ["PRESETS", "VALUE_FUNCTIONS", "TrMRLHeads", "TrMRLPolicy", "effective_policy_kwargs", "register_policy_alias"]
 
 #: Transformer sizes. ``paper_mujoco`` / ``paper_metaworld`` are the paper's (the official repository's README
 #: commands); ``cpu`` is ours, small enough for multi-million-step runs on a 2-core CPU.
@@ -228,6 +229,30 @@ class TrMRLPolicy(ActorCriticPolicy):
             value_lr_scale=self.value_lr_scale,
         )
         return data
+
+
+_SIZES = ("d_model", "n_heads", "n_layers", "dim_feedforward")
+
+
+def effective_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """
+    The :class:`TrMRLPolicy` arguments that ``policy_kwargs`` amounts to: every default filled in and the preset
+    expanded into its sizes, so that two spellings of one architecture compare equal.
+
+    >>> effective_policy_kwargs({"preset": "cpu", "n_heads": 8}) == effective_policy_kwargs({"preset": "cpu", "tfixup": True})
+    True
+
+    :param policy_kwargs: ``policy_kwargs`` of a ``TrMRLPolicy`` model
+    :return: the arguments, without ``preset``
+    """
+    defaults = {
+        name: parameter.default
+        for name, parameter in inspect.signature(TrMRLPolicy.__init__).parameters.items()
+        if parameter.default is not inspect.Parameter.empty
+    }
+    given = {**defaults, **policy_kwargs}
+    sizes = PRESETS[given.pop("preset")]
+    return {**given, **{name: sizes[name] if given[name] is None else given[name] for name in _SIZES}}
 
 
 def register_policy_alias() -> None:

@@ -10,6 +10,7 @@ import sys
 import time
 
 import pytest
+import yaml
 
 pytest.importorskip("optuna")
 
@@ -45,7 +46,7 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch):
     main(command)
     main([*command, "--report", "r.json"])
     report = json.loads((tmp_path / "r.json").read_text())
-    assert set(report) == {"study", "env_id", "budget_steps", "metric", "variants", "command", "machine"}
+    assert set(report) == {"study", "env_id", "budget_steps", "metric", "variants", "references", "command", "machine"}
     assert report["study"] == "heads" and report["budget_steps"] == 1280
     assert [v["label"] for v in report["variants"]] == ["1", "2"]
     for variant in report["variants"]:
@@ -59,6 +60,34 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch):
     main(["evaluate", str(folder / "model.zip"), ENV_ID, "--n-tasks", "1", "--n-episodes", "1"])
     # the grid is done: another call trains nothing
     assert run_points(_grid(tmp_path, ["1", "2"], [0], 1280)) == 0
+
+
+def test_a_point_that_another_study_ran_is_copied_not_trained(tmp_path, monkeypatch):
+    """T-Fixup is the base architecture's init and 8 its heads: the tfixup study's ``tfixup`` point is heads' ``8``."""
+    monkeypatch.chdir(tmp_path)
+    common = ["--seeds", "0", "--budget", "1280", "--storage", "s.log"]
+    main(["ablate", "heads", ENV_ID, "--values", "8", *common])
+    main(["ablate", "tfixup", ENV_ID, "--values", "tfixup,none", *common])
+    studies = tmp_path / "logs" / "ablations"
+    heads, tfixup, none = (
+        studies / f"{study}_{ENV_ID}" / label / "trmrl" / f"{ENV_ID}_0"
+        for study, label in (("heads", "8"), ("tfixup", "tfixup"), ("tfixup", "none"))
+    )
+    config = yaml.safe_load((tfixup / "config.yml").read_text())
+    assert config["same_run_as"] == f"heads_{ENV_ID}/8/trmrl/{ENV_ID}_0"
+    record = {"study": "tfixup", "variant": "tfixup", "policy_kwargs": {"tfixup": True, "layer_norm": None}}
+    assert config["ablation"] == record
+    assert (tfixup / "model.zip").read_bytes() == (heads / "model.zip").read_bytes()
+    assert (tfixup / "meta_test.json").read_text() == (heads / "meta_test.json").read_text()
+    assert not (tfixup / "checkpoints").exists()
+    assert "same_run_as" not in yaml.safe_load((none / "config.yml").read_text())
+    references = ["--reference", "memoryless bound=-14.63", "--reference", "oracle=-3"]
+    main(["ablate", "tfixup", ENV_ID, "--values", "tfixup,none", *common, "--report", "r.json", *references])
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["references"] == {"memoryless bound": -14.63, "oracle": -3.0}
+    assert [v["same_run_as"] for v in report["variants"]] == [{"0": f"heads_{ENV_ID}/8/trmrl/{ENV_ID}_0"}, {}]
+    with pytest.raises(SystemExit):
+        main(["ablate", "tfixup", ENV_ID, *common, "--reference", "oracle"])
 
 
 def _grid(tmp_path, values, seeds, budget, heartbeat_interval=60) -> AblationStudy:

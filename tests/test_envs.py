@@ -244,3 +244,13 @@ def test_every_id_pickles_and_deep_copies_with_its_settings(env_id, kwargs, sett
         clone.step(clone.action_space.sample())
         clone.close()
     env.close()
+
+
+def test_effective_env_kwargs_fill_in_registered_and_default_kwargs():
+    from sb3_trmrl.envs import effective_env_kwargs
+
+    base = effective_env_kwargs("TrMRL-HalfCheetahVel-v0", {})
+    assert base["n_transitions"] == 5 and base["episodes_per_trial"] == 2 and base["memory"] == "episode"
+    assert effective_env_kwargs("TrMRL-HalfCheetahVel-v0", {"n_transitions": 5, "episode_length": 200}) == base
+    assert effective_env_kwargs("TrMRL-HalfCheetahVel-v0", {"n_transitions": 10}) != base
+    assert effective_env_kwargs("TrMRL-ML1-Reach-Fresh-v0", {})["n_transitions"] == 20

@@ -16,7 +16,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_trmrl import MASK_KEY, TRANSITIONS_KEY, TrMRLPolicy
-from sb3_trmrl.policies import PRESETS
+from sb3_trmrl.policies import PRESETS, effective_policy_kwargs
 from sb3_trmrl.torch_layers import CurrentTokenExtractor, TrMRLExtractor
 
 ENV_ID = "TrMRL-PointGoal-v0"
@@ -187,3 +187,14 @@ def test_cuda_matches_cpu():
     obs = cpu.env.reset()
     np.testing.assert_allclose(cpu.predict(obs, deterministic=True)[0], cuda.predict(obs, deterministic=True)[0], atol=1e-5)
     cuda.learn(64)
+
+
+def test_effective_policy_kwargs_tell_architectures_apart():
+    base = effective_policy_kwargs({"preset": "cpu"})
+    assert base == effective_policy_kwargs({"preset": "cpu", "n_heads": 8, "tfixup": True, "layer_norm": None})
+    assert base == effective_policy_kwargs({"preset": "paper_mujoco", **PRESETS["cpu"]})
+    assert {**base, "n_layers": 4, "value_function": "shared"} == effective_policy_kwargs(
+        {"preset": "cpu", "n_layers": 4, "value_function": "shared"}
+    )
+    for change in ({"n_heads": 4}, {"tfixup": False}, {"layer_norm": "pre"}, {"init_std": 0.5}, {"value_lr_scale": 2}):
+        assert effective_policy_kwargs({"preset": "cpu", **change}) != base, change

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from typing import Any
 
@@ -11,7 +12,7 @@ from gymnasium.envs.registration import load_env_creator
 from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int
 from sb3_trmrl.wrappers import MEMORY_MODES, TRIAL_ENDS, TransitionWindowWrapper, make_meta_env
 
-__all__ = ["ENV_IDS", "make_trial_env", "register_envs", "register_meta_task"]
+__all__ = ["ENV_IDS", "effective_env_kwargs", "make_trial_env", "register_envs", "register_meta_task"]
 
 _MUJOCO = {"episodes_per_trial": 2, "episode_length": 200}
 _METAWORLD = {"episodes_per_trial": 10, "episode_length": 500}
@@ -81,6 +82,27 @@ def make_trial_env(
     creator = load_env_creator(env_class) if isinstance(env_class, str) else env_class
     env: gym.Env = creator(**env_kwargs)  # type: ignore[assignment]
     return make_meta_env(env, episodes_per_trial, episode_length, n_transitions, memory, split, task_index, trial_end)
+
+
+def effective_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """
+    The :func:`make_trial_env` arguments that ``gym.make(env_id, **env_kwargs)`` amounts to: the id's registered
+    kwargs and the function's defaults filled in, so that two spellings of one env compare equal.
+
+    >>> import sb3_trmrl
+    >>> effective_env_kwargs("TrMRL-PointGoal-v0", {"n_transitions": 5}) == effective_env_kwargs("TrMRL-PointGoal-v0", {})
+    True
+
+    :param env_id: a registered id whose entry point is :func:`make_trial_env`
+    :param env_kwargs: the kwargs given to ``gym.make``
+    :return: every argument of :func:`make_trial_env` (task kwargs of the env class only where given)
+    """
+    defaults = {
+        name: parameter.default
+        for name, parameter in inspect.signature(make_trial_env).parameters.items()
+        if parameter.default is not inspect.Parameter.empty
+    }
+    return {**defaults, **gym.spec(env_id).kwargs, **env_kwargs}
 
 
 def register_meta_task(
