@@ -364,6 +364,27 @@ def _bootstrap_interval(values: np.ndarray, n_resamples: int = 2000, seed: int =
     return np.percentile(means, 2.5, axis=0), np.percentile(means, 97.5, axis=0)
 
 
+def _mean_and_interval(values: list[float]) -> dict[str, Any]:
+    """The mean over seeds and its 95 % bootstrap interval (None without a value)."""
+    if not values:
+        return {"mean": None, "interval": None}
+    low, high = _bootstrap_interval(np.array(values, dtype=float)[:, None])
+    return {"mean": round(float(np.mean(values)), 6), "interval": [round(float(low[0]), 6), round(float(high[0]), 6)]}
+
+
+def _separated(variants: list[dict[str, Any]], quantity: str) -> list[list[str]]:
+    """
+    The pairs ``[a, b]`` of variants whose 95 % bootstrap intervals of ``quantity`` do not overlap, ``a`` above ``b``.
+
+    >>> variants = [{"label": label, "summary": {"final": {"interval": interval}}}
+    ...             for label, interval in (("x", [1, 2]), ("y", [3, 4]), ("z", [1.5, 3.5]), ("w", None))]
+    >>> _separated(variants, "final")
+    [['y', 'x']]
+    """
+    intervals = {v["label"]: v["summary"][quantity]["interval"] for v in variants if v["summary"][quantity]["interval"]}
+    return [[a, b] for a, (low, _) in intervals.items() for b, (_, high) in intervals.items() if low > high]
+
+
 def report(
     grid: AblationStudy, output: str | Path, n_points: int = 50, references: dict[str, float] | None = None
 ) -> dict[str, Any]:
@@ -407,14 +428,19 @@ def report(
     variants = []
     for variant in grid.variants:
         points = finished.get(variant.label, [])
+        curves = [np.interp(steps, *curve).round(6) for _, curve, _ in points]
+        finals = [final for _, _, final in points]
+        ends = [round(float(curve[steps >= 0.9 * grid.budget].mean()), 6) for curve in curves]
         variants.append(
             {
                 "label": variant.label,
                 "params": variant.params(),
                 "seeds": [seed for seed, _, _ in points],
                 "steps": steps.tolist(),
-                "curves": [np.interp(steps, *curve).round(6).tolist() for _, curve, _ in points],
-                "final": [final for _, _, final in points],
+                "curves": [curve.tolist() for curve in curves],
+                "final": finals,
+                "end_of_training": ends,
+                "summary": {"final": _mean_and_interval(finals), "end_of_training": _mean_and_interval(ends)},
                 "same_run_as": copies.get(variant.label, {}),
             }
         )
@@ -424,9 +450,12 @@ def report(
         "budget_steps": grid.budget,
         "metric": (
             f"meta-training {'success rate' if metaworld else 'return per trial'} on training tasks ({key}, mean over the"
-            " last 100 trials); final: held-out meta-test of the final model, 20 tasks x 6 episodes, mean over episodes"
+            " last 100 trials); final: held-out meta-test of the final model, 20 tasks x 6 episodes, mean over episodes;"
+            " end_of_training: the curve's mean over the last 10 % of the budget; summary: mean over seeds and its 95 %"
+            " bootstrap interval; separated: pairs [a, b] whose intervals do not overlap, a above b"
         ),
         "variants": variants,
+        "separated": {quantity: _separated(variants, quantity) for quantity in ("final", "end_of_training")},
         "references": dict(references or {}),
         "command": " ".join(["sb3-trmrl", "ablate", *sys.argv[2:]]) if sys.argv[1:2] == ["ablate"] else " ".join(sys.argv),
         "machine": {

@@ -46,13 +46,18 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch):
     main(command)
     main([*command, "--report", "r.json"])
     report = json.loads((tmp_path / "r.json").read_text())
-    assert set(report) == {"study", "env_id", "budget_steps", "metric", "variants", "references", "command", "machine"}
+    assert set(report) == {
+        "study", "env_id", "budget_steps", "metric", "variants", "separated", "references", "command", "machine"
+    }  # fmt: skip
     assert report["study"] == "heads" and report["budget_steps"] == 1280
     assert [v["label"] for v in report["variants"]] == ["1", "2"]
     for variant in report["variants"]:
         assert variant["seeds"] == [0] and len(variant["final"]) == 1
         assert len(variant["curves"]) == 1 and len(variant["curves"][0]) == len(variant["steps"])
         assert variant["steps"][-1] == 1280
+        assert variant["summary"]["final"] == {"mean": variant["final"][0], "interval": [variant["final"][0]] * 2}
+        assert len(variant["end_of_training"]) == 1
+    assert set(report["separated"]) == {"final", "end_of_training"}
     assert (tmp_path / "r.png").stat().st_size > 10_000
     # each point is an ordinary run folder
     folder = tmp_path / "logs" / "ablations" / f"heads_{ENV_ID}" / "2" / "trmrl" / f"{ENV_ID}_0"
