@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import shutil
+import socket
 import sys
 import time
 from collections.abc import Sequence
@@ -29,7 +31,7 @@ from optuna.trial import FrozenTrial, TrialState
 from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, fail_stale_trials, make_storage, record_worker, retry_callback
 from sb3_trmrl.utils import check_choice
 
-__all__ = ["STUDIES", "AblationStudy", "Variant", "main", "report", "run_points", "study_variants"]
+__all__ = ["STUDIES", "AblationStudy", "Variant", "main", "point_status", "report", "run_points", "study_variants"]
 
 #: study -> (the paper's values, what they set)
 STUDIES: dict[str, tuple[tuple[str, ...], str]] = {
@@ -356,6 +358,81 @@ def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None
     return done
 
 
+def _worker_alive(trial: FrozenTrial) -> bool | None:
+    """Whether a running trial's worker process lives (None when it runs on another host)."""
+    if trial.user_attrs.get("host") != socket.gethostname() or "pid" not in trial.user_attrs:
+        return None
+    try:
+        os.kill(int(trial.user_attrs["pid"]), 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
+    """
+    Where each (variant, seed) point of the grid stands: its state (``complete``, ``running``, ``queued``, ``failed``,
+    ``untried``; ``running, worker dead`` for a killed worker on this host, which the next worker re-runs), the env
+    steps its run has logged, its last training speed, its worker and its held-out meta-test.
+
+    :param grid: the ablation grid
+    :return: one dict per point, in grid order
+    """
+    from sb3_trmrl.evaluation import MetaEvalResult
+    from sb3_trmrl.plots import read_progress
+
+    trials: dict[tuple[str, int], list[FrozenTrial]] = {}
+    for trial in grid.open().get_trials(deepcopy=False):
+        if "variant" in trial.params and "seed" in trial.params:
+            trials.setdefault((trial.params["variant"], trial.params["seed"]), []).append(trial)
+    names = {TrialState.COMPLETE: "complete", TrialState.RUNNING: "running", TrialState.WAITING: "queued"}
+    rows = []
+    for label in grid.labels:
+        for seed in grid.seeds:
+            folder = grid.run_folder(label, seed)
+            history = trials.get((label, seed), [])
+            latest = max(history, key=lambda trial: (trial.state == TrialState.COMPLETE, trial.number), default=None)
+            state = "untried" if latest is None else names.get(latest.state, "failed")
+            if latest is not None and latest.state == TrialState.RUNNING and _worker_alive(latest) is False:
+                state = "running, worker dead"
+            steps, fps = read_progress(folder, "time/fps")
+            result = folder / "meta_test.json"
+            rows.append(
+                {
+                    "variant": label,
+                    "seed": seed,
+                    "state": state,
+                    "steps": int(steps[-1]) if len(steps) else 0,
+                    "fps": float(fps[-1]) if len(fps) else None,
+                    "worker": f"{latest.user_attrs.get('host')}:{latest.user_attrs.get('pid')}" if latest else None,
+                    "meta_test": (
+                        MetaEvalResult.from_dict(json.loads(result.read_text())).score() if result.exists() else None
+                    ),
+                }
+            )
+    return rows
+
+
+def _print_status(grid: AblationStudy) -> None:
+    from sb3_trmrl.plots import format_env_steps
+
+    rows = point_status(grid)
+    print(f"{'variant':<10} {'seed':>4}  {'state':<22} {'env steps':>15} {'steps/s':>8}  {'worker':<24} meta-test")
+    for row in rows:
+        steps = f"{format_env_steps(row['steps'])} / {format_env_steps(grid.budget)}"
+        fps = "" if row["fps"] is None else f"{row['fps']:.0f}"
+        worker = row["worker"] if row["state"].startswith("running") else ""
+        score = "" if row["meta_test"] is None else f"{row['meta_test']:.4g}"
+        print(f"{row['variant']:<10} {row['seed']:>4}  {row['state']:<22} {steps:>15} {fps:>8}  {worker:<24} {score}")
+    left = sum(grid.budget - row["steps"] for row in rows if row["state"] != "complete")
+    rates = [row["fps"] for row in rows if row["fps"]]
+    hours = f", about {left / np.mean(rates) / 3600:.1f} h of one worker at the logged speeds" if rates and left else ""
+    done = sum(row["state"] == "complete" for row in rows)
+    print(f"{done} of {len(rows)} points complete; {format_env_steps(left)} env steps left{hours}")
+
+
 def _bootstrap_interval(values: np.ndarray, n_resamples: int = 2000, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """95 % percentile-bootstrap interval of the mean over seeds (axis 0), per column."""
     generator = np.random.default_rng(seed)
@@ -564,6 +641,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="LABEL=SCORE",
         help="with --report: a reference meta-test score to draw (repeatable), e.g. 'memoryless MLP=-204.9'",
     )
+    parser.add_argument("--status", action="store_true", help="print where each point stands; train nothing")
     parser.add_argument("--device", default="auto")
     return parser
 
@@ -597,6 +675,9 @@ def main(argv: list[str] | None = None) -> None:
         args.heartbeat_interval,
         args.study_name,
     )
+    if args.status:
+        _print_status(grid)
+        return
     if args.report:
         result = report(grid, args.report, references=dict(args.reference))
         print(

@@ -14,7 +14,7 @@ import yaml
 
 pytest.importorskip("optuna")
 
-from sb3_trmrl.ablations import AblationStudy, run_points, study_variants
+from sb3_trmrl.ablations import AblationStudy, point_status, run_points, study_variants
 from sb3_trmrl.cli import main
 
 ENV_ID = "TrMRL-PointGoal-v0"
@@ -39,7 +39,7 @@ def test_variants():
         study_variants("heads", ["2", "3"], d_model=64)
 
 
-def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch):
+def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
     """The issue's command: two variants, one seed, two updates each, then the report and its figure."""
     monkeypatch.chdir(tmp_path)
     command = ["ablate", "heads", ENV_ID, "--values", "1,2", "--seeds", "0", "--budget", "1280", "--storage", "s.log"]
@@ -63,6 +63,10 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch):
     folder = tmp_path / "logs" / "ablations" / f"heads_{ENV_ID}" / "2" / "trmrl" / f"{ENV_ID}_0"
     assert (folder / "model.zip").exists() and (folder / "meta_test.json").exists()
     main(["evaluate", str(folder / "model.zip"), ENV_ID, "--n-tasks", "1", "--n-episodes", "1"])
+    capsys.readouterr()
+    main([*command, "--status"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1].split()[:5] == ["1", "0", "complete", "1.28k", "/"] and lines[-1].startswith("2 of 2 points complete")
     # the grid is done: another call trains nothing
     assert run_points(_grid(tmp_path, ["1", "2"], [0], 1280)) == 0
 
@@ -114,6 +118,8 @@ def test_a_killed_workers_point_resumes_from_its_checkpoint(tmp_path):
     os.kill(worker.pid, signal.SIGKILL)
     worker.wait()
     assert list(checkpoints.glob("rl_model_*_steps.zip"))
+    (row,) = point_status(_grid(tmp_path, ["2"], [0], 6400, heartbeat_interval=1))
+    assert row["state"] == "running, worker dead" and 0 < row["steps"] < 6400 and row["meta_test"] is None
     time.sleep(2.5)  # past the grace period
     assert run_points(_grid(tmp_path, ["2"], [0], 6400, heartbeat_interval=1)) == 1
     folder = checkpoints.parent
