@@ -17,10 +17,11 @@ with open(os.path.join(os.path.dirname(__file__), "version.txt")) as file_handle
 
 register_envs()
 register_policy_alias()
-if "rl_zoo3.hyperparams_opt" in sys.modules:  # rl_zoo3.train --gym-packages sb3_trmrl: its --trial-id reads our studies
-    from sb3_trmrl.zoo import install_trmrl_converter
+if "rl_zoo3.exp_manager" in sys.modules:  # rl_zoo3.train --gym-packages sb3_trmrl: reads our studies and schedules
+    from sb3_trmrl.zoo import install_decay_schedules, install_trmrl_converter
 
     install_trmrl_converter()
+    install_decay_schedules()
 
 __all__ = [
     "ENV_IDS",

@@ -15,6 +15,7 @@ if TYPE_CHECKING:
 __all__ = [
     "TRMRL_SEARCH_SPACE",
     "convert_trmrl_params",
+    "install_decay_schedules",
     "install_trmrl_converter",
     "is_trmrl_policy",
     "optimize",
@@ -124,6 +125,34 @@ def install_trmrl_converter() -> None:
     HYPERPARAMS_CONVERTER["ppo"] = converter  # type: ignore[assignment]
 
 
+def install_decay_schedules() -> None:
+    """
+    Let the zoo read the paper's learning-rate decay, ``decay_<lr>_<factor>_<start>_<end>_<iterations>``
+    (:class:`~sb3_trmrl.schedules.GeometricDecaySchedule`, the form ``zoo_configs/ppo_paper.yml`` uses): the zoo's
+    schedule pre-processing, which reads only ``lin_<value>`` and numbers, is wrapped to turn those strings into the
+    schedule first. Idempotent; ``import sb3_trmrl`` calls it when the zoo is already imported.
+    """
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    from sb3_trmrl.schedules import GeometricDecaySchedule
+
+    zoo_preprocess = ExperimentManager._preprocess_schedules
+    if getattr(zoo_preprocess, "_sb3_trmrl", False):
+        return
+
+    def preprocess(hyperparams: dict[str, Any]) -> dict[str, Any]:
+        decays = {
+            key: GeometricDecaySchedule.from_string(value)
+            for key, value in hyperparams.items()
+            if isinstance(value, str) and value.startswith("decay_")
+        }
+        others = zoo_preprocess({key: value for key, value in hyperparams.items() if key not in decays})
+        return {**others, **decays}
+
+    preprocess._sb3_trmrl = True  # type: ignore[attr-defined]
+    ExperimentManager._preprocess_schedules = staticmethod(preprocess)  # type: ignore[method-assign,assignment]
+
+
 def is_trmrl_policy(policy: Any) -> bool:
     """
     Whether a zoo entry's ``policy`` is TrMRLPolicy: the alias ``"TrMRLPolicy"``, a dotted path to it or to a
@@ -147,6 +176,8 @@ def is_trmrl_policy(policy: Any) -> bool:
 
 
 def _run_zoo_module(module: str, argv: list[str]) -> None:
+    install_trmrl_converter()
+    install_decay_schedules()
     saved = sys.argv
     sys.argv = [module, *argv]
     try:

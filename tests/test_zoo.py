@@ -12,6 +12,7 @@ import pytest
 from stable_baselines3 import PPO
 
 import sb3_trmrl  # noqa: F401  (the TrMRLPolicy alias, for PPO.load)
+from sb3_trmrl.schedules import GeometricDecaySchedule
 
 pytest.importorskip("rl_zoo3")
 
@@ -23,6 +24,7 @@ TINY = [
     "batch_size:40",
     "n_epochs:1",
     "policy_kwargs:\"dict(preset='cpu', n_layers=1, d_model=16, n_heads=2)\"",
+    "learning_rate:'decay_3e-4_0.1_1_2_2'",  # the paper's decay (ppo_paper.yml's form), which the zoo alone cannot read
 ]
 
 
@@ -45,6 +47,7 @@ def test_zoo_train_enjoy_and_record_video(tmp_path):
     assert "Eval num_timesteps=" in out
     model = tmp_path / "logs" / "ppo" / f"{ENV_ID}_1" / f"{ENV_ID}.zip"
     assert model.exists()
+    assert isinstance(PPO.load(model).learning_rate, GeometricDecaySchedule)
     out = _run("-m", "rl_zoo3.enjoy", *common, "-f", "logs", "--no-render", "-n", "100", cwd=tmp_path)
     assert "Episode Length 40" in out  # two whole 40-step trials (enjoy needs `requests`: our zoo extra declares it)
     _run(
