@@ -13,6 +13,7 @@ import argparse
 import json
 import os
 import platform
+import shlex
 import shutil
 import socket
 import sys
@@ -534,7 +535,7 @@ def report(
         "variants": variants,
         "separated": {quantity: _separated(variants, quantity) for quantity in ("final", "end_of_training")},
         "references": dict(references or {}),
-        "command": " ".join(["sb3-trmrl", "ablate", *sys.argv[2:]]) if sys.argv[1:2] == ["ablate"] else " ".join(sys.argv),
+        "command": shlex.join(["sb3-trmrl", "ablate", *sys.argv[2:]] if sys.argv[1:2] == ["ablate"] else sys.argv),
         "machine": {
             "platform": platform.platform(),
             "processor": platform.processor(),
