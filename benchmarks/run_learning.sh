@@ -35,15 +35,18 @@ $PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --runs oracle:0 ml
 $PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --runs trmrl:0 mlp:0 --max-time 2.5h \
     --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 n_transitions:20 \
     --runs-folder benchmarks/runs_push_fresh --output $OUT/ml1_push/fresh_2m.json
-# The ablation studies (Appendix D): each call works through its grid (resumable, shareable), then writes its report
+# The ablation studies (Appendix D): each call works through its grid (resumable, shareable), then writes its report;
+# the references are the HalfCheetahVel section's memoryless and oracle MLPs (halfcheetahvel/main.json, 2 M steps)
 for study in tfixup window layers heads; do
     $PY -m sb3_trmrl ablate $study TrMRL-HalfCheetahVel-v0 --seeds 0,1 --budget 1000000 \
         --log-folder benchmarks/runs_ablations --storage benchmarks/runs_ablations/ablations.log
     $PY -m sb3_trmrl ablate $study TrMRL-HalfCheetahVel-v0 --seeds 0,1 --budget 1000000 \
         --log-folder benchmarks/runs_ablations --storage benchmarks/runs_ablations/ablations.log \
-        --report $OUT/ablations/${study}_halfcheetahvel.json
+        --report $OUT/ablations/${study}_halfcheetahvel.json \
+        --reference "memoryless MLP, 2 M steps=-204.9" --reference "oracle MLP (sees the velocity), 2 M steps=-128.0"
 done
 $PY -m sb3_trmrl ablate window TrMRL-ML1-Reach-Fresh-v0 --seeds 0,1 --budget 500000 \
     --log-folder benchmarks/runs_ablations --storage benchmarks/runs_ablations/ablations.log
 $PY -m sb3_trmrl ablate window TrMRL-ML1-Reach-Fresh-v0 --seeds 0,1 --budget 500000 \
-    --log-folder benchmarks/runs_ablations --storage benchmarks/runs_ablations/ablations.log --report $OUT/ablations/window_reach_fresh.json
+    --log-folder benchmarks/runs_ablations --storage benchmarks/runs_ablations/ablations.log \
+    --report $OUT/ablations/window_reach_fresh.json --reference "memoryless MLP, 2 M steps=0.15"  # ml1_reach/fresh_mlp.json
