@@ -218,28 +218,39 @@ def _same_finished_run(grid: AblationStudy, folder: Path, config: dict[str, Any]
     A finished point of any study in ``grid.log_folder`` that trains what ``config`` trains (the base architecture is
     a variant of several studies: 8 heads, N = 5 and T-Fixup are the same run), or None.
     """
+    from sb3_trmrl.evaluation import MetaEvalResult
+
     wanted = _settings(config)
     pattern = f"*_{grid.env_id}/*/trmrl/{folder.name}"
     for candidate in sorted(grid.log_folder.glob(pattern)):
         if candidate == folder or not all((candidate / name).exists() for name in ("model.zip", "meta_test.json")):
             continue
-        saved = yaml.safe_load((candidate / "config.yml").read_text())
-        if not saved.get("same_run_as") and _settings(saved) == wanted:
+        try:
+            saved = yaml.safe_load((candidate / "config.yml").read_text())
+            same = not saved.get("same_run_as") and _settings(saved) == wanted
+            if same:
+                MetaEvalResult.from_dict(json.loads((candidate / "meta_test.json").read_text()))
+        except Exception as error:  # a foreign or damaged folder is no source, and stops no point
+            print(f"ablate: {candidate} is not a run to copy ({type(error).__name__}: {error}); skipped", flush=True)
+            continue
+        if same:
             return candidate
     return None
 
 
 def _copy_finished_run(source: Path, folder: Path, record: dict[str, Any], log_folder: Path) -> None:
     """
-    Copy a finished run into ``folder`` (held by the caller's lock) without its checkpoints: its model last and its
-    meta-test after it, each written atomically, so a kill mid-copy leaves a point that is copied again or re-tested.
-    ``config.yml`` records the source as ``same_run_as``, relative to ``log_folder``.
+    Copy a finished run into ``folder`` (held by the caller's lock) without its checkpoints, with the files' times:
+    its model last and its meta-test after it, each written atomically, so a kill mid-copy leaves a point that is
+    copied again or re-tested. ``config.yml`` records the source as ``same_run_as``, relative to ``log_folder``.
     """
     from sb3_trmrl.checkpoints import write_atomically
 
     def copy(path: Path) -> None:
+        target = folder / path.relative_to(source)
         with open(path, "rb") as original:
-            write_atomically(folder / path.relative_to(source), lambda file: shutil.copyfileobj(original, file))
+            write_atomically(target, lambda file: shutil.copyfileobj(original, file))
+        shutil.copystat(path, target)  # the progress segments' times order them (plots.read_progress)
 
     last = ("model.zip", "meta_test.json")
     for path in sorted(source.rglob("*")):
@@ -251,6 +262,31 @@ def _copy_finished_run(source: Path, folder: Path, record: dict[str, Any], log_f
     write_atomically(folder / "config.yml", lambda file: file.write(yaml.safe_dump(config).encode()))
     for name in last:
         copy(source / name)
+
+
+def _remove_unfinished_copy(folder: Path) -> None:
+    """Empty ``folder`` (but its lock) when it holds a copy cut before its model: what it holds belongs to no run."""
+    config = folder / "config.yml"
+    if (folder / "model.zip").exists() or not config.exists():
+        return
+    if not (yaml.safe_load(config.read_text()) or {}).get("same_run_as"):
+        return
+    for path in folder.iterdir():
+        if path.name != ".lock":
+            shutil.rmtree(path) if path.is_dir() else path.unlink()
+
+
+def _check_budgets(grid: AblationStudy) -> None:
+    """Refuse a grid whose run folders hold runs of another budget (the folders' paths do not name the budget)."""
+    for label in grid.labels:
+        for seed in grid.seeds:
+            config = grid.run_folder(label, seed) / "config.yml"
+            saved = (yaml.safe_load(config.read_text()) or {}).get("n_timesteps") if config.exists() else None
+            if saved is not None and int(saved) != grid.budget:
+                raise ValueError(
+                    f"{config.parent} holds a run of {int(saved)} env steps, not this grid's --budget {grid.budget}:"
+                    " give each budget its own --log-folder"
+                )
 
 
 def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float:
@@ -276,7 +312,6 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
         if not lock.try_acquire():  # another worker took the same point at the same moment: it finishes it
             raise optuna.TrialPruned(f"{folder} is in use by a live process ({lock.holder()})")
         record = {"ablation": {"study": grid.study, "variant": label, **variant.params()}}
-        checkpoints = find_checkpoints(folder / "checkpoints")
         entry = load_hyperparams(CONFIG_DIR / METHODS["trmrl"][1], grid.env_id)
         overrides = {
             "policy_kwargs": {**(evaluate_string(entry.get("policy_kwargs")) or {}), **variant.policy_kwargs},
@@ -284,13 +319,19 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
         }
         algo = METHODS["trmrl"][0]
         config = {"env_id": grid.env_id, "method": "trmrl", "algo": algo, "seed": seed, "n_timesteps": grid.budget}
-        same = None if checkpoints else _same_finished_run(grid, folder, {**config, "hyperparams": {**entry, **overrides}})
-        if same is not None:
-            _copy_finished_run(same, folder, record, grid.log_folder)
+        try:
+            _remove_unfinished_copy(folder)
+            checkpoints = find_checkpoints(folder / "checkpoints")
+            same = None
+            if not checkpoints:
+                same = _same_finished_run(grid, folder, {**config, "hyperparams": {**entry, **overrides}})
+            if same is not None:
+                _copy_finished_run(same, folder, record, grid.log_folder)
+        finally:
             lock.release()
+        if same is not None:
             print(f"{name}: the same settings as {same}, copied", flush=True)
         else:
-            lock.release()
             print(f"{name}: training from step {checkpoints[0].steps if checkpoints else 0} of {grid.budget}", flush=True)
             train(
                 grid.env_id,
@@ -332,6 +373,7 @@ def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None
     :param max_points: stop after this many points (None: until the grid is done)
     :return: the number of points this call ran
     """
+    _check_budgets(grid)
     study = grid.open()
     done = 0
     while max_points is None or done < max_points:
@@ -372,6 +414,11 @@ def _worker_alive(trial: FrozenTrial) -> bool | None:
     return True
 
 
+#: which of a point's trials says where it stands: a finished one, else a live or queued one, else the latest other
+#: (a pruned trial is a worker that found the point taken by another)
+_STATE_RANK = {TrialState.COMPLETE: 3, TrialState.RUNNING: 2, TrialState.WAITING: 2}
+
+
 def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
     """
     Where each (variant, seed) point of the grid stands: its state (``complete``, ``running``, ``queued``, ``failed``,
@@ -380,12 +427,19 @@ def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
 
     :param grid: the ablation grid
     :return: one dict per point, in grid order
+    :raises ValueError: when the storage holds no such study (the status creates nothing)
     """
     from sb3_trmrl.evaluation import MetaEvalResult
     from sb3_trmrl.plots import read_progress
 
+    try:
+        study = optuna.load_study(study_name=grid.name, storage=make_storage(grid.storage, grid.heartbeat_interval))
+    except KeyError:
+        raise ValueError(
+            f"No study {grid.name!r} in {grid.storage!r}: no worker has started this grid (same study, env and --budget)"
+        ) from None
     trials: dict[tuple[str, int], list[FrozenTrial]] = {}
-    for trial in grid.open().get_trials(deepcopy=False):
+    for trial in study.get_trials(deepcopy=False):
         if "variant" in trial.params and "seed" in trial.params:
             trials.setdefault((trial.params["variant"], trial.params["seed"]), []).append(trial)
     names = {TrialState.COMPLETE: "complete", TrialState.RUNNING: "running", TrialState.WAITING: "queued"}
@@ -394,7 +448,7 @@ def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
         for seed in grid.seeds:
             folder = grid.run_folder(label, seed)
             history = trials.get((label, seed), [])
-            latest = max(history, key=lambda trial: (trial.state == TrialState.COMPLETE, trial.number), default=None)
+            latest = max(history, key=lambda trial: (_STATE_RANK.get(trial.state, 0), trial.number), default=None)
             state = "untried" if latest is None else names.get(latest.state, "failed")
             if latest is not None and latest.state == TrialState.RUNNING and _worker_alive(latest) is False:
                 state = "running, worker dead"
@@ -427,7 +481,7 @@ def _print_status(grid: AblationStudy) -> None:
         worker = row["worker"] if row["state"].startswith("running") else ""
         score = "" if row["meta_test"] is None else f"{row['meta_test']:.4g}"
         print(f"{row['variant']:<10} {row['seed']:>4}  {row['state']:<22} {steps:>15} {fps:>8}  {worker:<24} {score}")
-    left = sum(grid.budget - row["steps"] for row in rows if row["state"] != "complete")
+    left = sum(max(0, grid.budget - row["steps"]) for row in rows if row["state"] != "complete")
     rates = [row["fps"] for row in rows if row["fps"]]
     hours = f", about {left / np.mean(rates) / 3600:.1f} h of one worker at the logged speeds" if rates and left else ""
     done = sum(row["state"] == "complete" for row in rows)
@@ -443,16 +497,19 @@ def _bootstrap_interval(values: np.ndarray, n_resamples: int = 2000, seed: int =
 
 
 def _mean_and_interval(values: list[float]) -> dict[str, Any]:
-    """The mean over seeds and its 95 % bootstrap interval (None without a value)."""
+    """The mean over seeds and its 95 % bootstrap interval (None below two seeds: one seed has no spread to show)."""
     if not values:
         return {"mean": None, "interval": None}
+    if len(values) < 2:
+        return {"mean": round(float(values[0]), 6), "interval": None}
     low, high = _bootstrap_interval(np.array(values, dtype=float)[:, None])
     return {"mean": round(float(np.mean(values)), 6), "interval": [round(float(low[0]), 6), round(float(high[0]), 6)]}
 
 
 def _separated(variants: list[dict[str, Any]], quantity: str) -> list[list[str]]:
     """
-    The pairs ``[a, b]`` of variants whose 95 % bootstrap intervals of ``quantity`` do not overlap, ``a`` above ``b``.
+    The pairs ``[a, b]`` of variants whose 95 % bootstrap intervals of ``quantity`` do not overlap, ``a`` above ``b``
+    (variants with fewer than two seeds have no interval and are in no pair).
 
     >>> variants = [{"label": label, "summary": {"final": {"interval": interval}}}
     ...             for label, interval in (("x", [1, 2]), ("y", [3, 4]), ("z", [1.5, 3.5]), ("w", None))]
@@ -470,7 +527,7 @@ def report(
     ``OUT.json`` and ``OUT.png`` from the finished points: per variant, the meta-training curve of each seed on a common
     grid of env steps, and the held-out meta-test of each seed's final model (the paper's protocol). The figure's
     left panel draws the curves (mean over seeds, 95 % bootstrap band), its right panel each seed's meta-test with
-    the ``references`` as dashed lines.
+    the ``references`` as grey dashed, dotted or dash-dotted lines.
 
     :param grid: the ablation grid
     :param output: the JSON path (the PNG goes beside it)
@@ -482,6 +539,7 @@ def report(
     from sb3_trmrl.evaluation import MetaEvalResult
     from sb3_trmrl.plots import read_progress
 
+    _check_budgets(grid)
     output = Path(output)
     metaworld = "ML1" in grid.env_id or "ML45" in grid.env_id
     key = "rollout/success_rate" if metaworld else "rollout/ep_rew_mean"
@@ -606,11 +664,12 @@ def _seeds(text: str) -> list[int]:
 def _reference(text: str) -> tuple[str, float]:
     label, _, value = text.rpartition("=")
     try:
-        if not label.strip():
+        score = float(value)
+        if not label.strip() or not np.isfinite(score):
             raise ValueError
-        return label.strip(), float(value)
     except ValueError as error:
-        raise argparse.ArgumentTypeError(f"not LABEL=SCORE: {text!r}") from error
+        raise argparse.ArgumentTypeError(f"not LABEL=SCORE with a finite SCORE: {text!r}") from error
+    return label.strip(), score
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -657,6 +716,9 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.reference and not args.report:
         parser.error("--reference goes with --report")
+    labels = [label for label, _ in args.reference]
+    if len(set(labels)) != len(labels):
+        parser.error(f"--reference gives a label twice: {labels!r}")
     check_env_id(args.env_id)
     entry = load_hyperparams(CONFIG_DIR / "ppo.yml", args.env_id)
     base = evaluate_string(entry.get("policy_kwargs")) or {}

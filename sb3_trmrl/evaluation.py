@@ -177,14 +177,17 @@ class MetaEvalResult:
 
     def save(self, path: str | os.PathLike) -> Path:
         """
-        Write :meth:`to_dict` as JSON to ``path`` and, when the result holds features, ``<stem>_features.npz``
-        beside it (what ``sb3-trmrl plot`` reads for the PCA plot).
+        Write :meth:`to_dict` as JSON to ``path`` (atomically: a kill leaves the old file or none, never half of one)
+        and, when the result holds features, ``<stem>_features.npz`` beside it (what ``sb3-trmrl plot`` reads for the
+        PCA plot).
 
         :param path: the JSON path
         :return: the path
         """
+        from sb3_trmrl.checkpoints import write_atomically
+
         path = Path(path)
-        path.write_text(json.dumps(self.to_dict(), indent=2))
+        write_atomically(path, lambda file: file.write(json.dumps(self.to_dict(), indent=2).encode()))
         if self.features is not None and self.feature_tasks is not None:
             np.savez_compressed(
                 path.with_name(path.stem + "_features.npz"), features=self.features, feature_tasks=self.feature_tasks

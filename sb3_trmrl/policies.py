@@ -236,8 +236,10 @@ _SIZES = ("d_model", "n_heads", "n_layers", "dim_feedforward")
 
 def effective_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
     """
-    The :class:`TrMRLPolicy` arguments that ``policy_kwargs`` amounts to: every default filled in and the preset
-    expanded into its sizes, so that two spellings of one architecture compare equal.
+    The :class:`TrMRLPolicy` arguments that ``policy_kwargs`` amounts to: the defaults of its own arguments filled in
+    and the preset expanded into its sizes, so that ``preset='cpu'`` and ``preset='cpu', n_heads=8`` compare equal.
+    Other arguments (``net_arch``, those passed on to ``ActorCriticPolicy``) are compared as given: two spellings of
+    them may compare different, never two different settings equal.
 
     >>> effective_policy_kwargs({"preset": "cpu", "n_heads": 8}) == effective_policy_kwargs({"preset": "cpu", "tfixup": True})
     True

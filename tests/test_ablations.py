@@ -14,8 +14,16 @@ import yaml
 
 pytest.importorskip("optuna")
 
-from sb3_trmrl.ablations import AblationStudy, point_status, run_points, study_variants
+from sb3_trmrl.ablations import (
+    AblationStudy,
+    _copy_finished_run,
+    _remove_unfinished_copy,
+    point_status,
+    run_points,
+    study_variants,
+)
 from sb3_trmrl.cli import main
+from sb3_trmrl.plots import read_progress
 
 ENV_ID = "TrMRL-PointGoal-v0"
 
@@ -55,9 +63,9 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
         assert variant["seeds"] == [0] and len(variant["final"]) == 1
         assert len(variant["curves"]) == 1 and len(variant["curves"][0]) == len(variant["steps"])
         assert variant["steps"][-1] == 1280
-        assert variant["summary"]["final"] == {"mean": variant["final"][0], "interval": [variant["final"][0]] * 2}
+        assert variant["summary"]["final"] == {"mean": variant["final"][0], "interval": None}  # one seed: no interval
         assert len(variant["end_of_training"]) == 1
-    assert set(report["separated"]) == {"final", "end_of_training"}
+    assert report["separated"] == {"final": [], "end_of_training": []}
     assert (tmp_path / "r.png").stat().st_size > 10_000
     # each point is an ordinary run folder
     folder = tmp_path / "logs" / "ablations" / f"heads_{ENV_ID}" / "2" / "trmrl" / f"{ENV_ID}_0"
@@ -69,6 +77,11 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
     assert lines[1].split()[:5] == ["1", "0", "complete", "1.28k", "/"] and lines[-1].startswith("2 of 2 points complete")
     # the grid is done: another call trains nothing
     assert run_points(_grid(tmp_path, ["1", "2"], [0], 1280)) == 0
+    # the folders do not name the budget: another budget in the same log folder is refused, not mixed in
+    with pytest.raises(ValueError, match=r"holds a run of 1280 env steps, not this grid's --budget 2560"):
+        run_points(_grid(tmp_path, ["1", "2"], [0], 2560))
+    with pytest.raises(ValueError, match="No study 'ablate-heads-TrMRL-PointGoal-v0-2560'"):
+        point_status(_grid(tmp_path, ["1", "2"], [0], 2560))
 
 
 def test_a_point_that_another_study_ran_is_copied_not_trained(tmp_path, monkeypatch):
@@ -95,8 +108,41 @@ def test_a_point_that_another_study_ran_is_copied_not_trained(tmp_path, monkeypa
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["references"] == {"memoryless bound": -14.63, "oracle": -3.0}
     assert [v["same_run_as"] for v in report["variants"]] == [{"0": f"heads_{ENV_ID}/8/trmrl/{ENV_ID}_0"}, {}]
-    with pytest.raises(SystemExit):
-        main(["ablate", "tfixup", ENV_ID, *common, "--reference", "oracle"])
+    for bad in (["oracle"], ["oracle=nan"], ["oracle=1", "oracle=2"]):
+        with pytest.raises(SystemExit):
+            main(["ablate", "tfixup", ENV_ID, *common, "--report", "r.json", *(f"--reference={x}" for x in bad)])
+
+
+def test_a_copy_keeps_the_order_of_a_resumed_runs_segments(tmp_path):
+    """A resumed source's curve is its segments in time order (the later wins): the copy must read the same curve."""
+    source, copy = tmp_path / "source", tmp_path / "copy"
+    header = "time/total_timesteps,rollout/ep_rew_mean\n"
+    for name, rows, mtime in (
+        ("progress_before_100.csv", "100,1\n200,-999\n", 1000),
+        ("progress.csv", "200,2\n300,3\n", 2000),
+    ):
+        (source / name).parent.mkdir(parents=True, exist_ok=True)
+        (source / name).write_text(header + rows)
+        os.utime(source / name, (mtime, mtime))
+    for name in ("config.yml", "model.zip", "meta_test.json"):
+        (source / name).write_text("{}")
+    _copy_finished_run(source, copy, {"ablation": {}}, tmp_path)
+    assert [list(a) for a in read_progress(copy)] == [list(a) for a in read_progress(source)] == [[100, 200, 300], [1, 2, 3]]
+    assert yaml.safe_load((copy / "config.yml").read_text())["same_run_as"] == "source"
+
+
+def test_a_copy_cut_before_its_model_is_emptied(tmp_path):
+    folder = tmp_path / "point"
+    (folder / "monitor").mkdir(parents=True)
+    (folder / "monitor" / "0.monitor.csv").write_text("x")
+    (folder / "vecnormalize.pkl").write_text("x")
+    (folder / ".lock").write_text("")
+    (folder / "config.yml").write_text(yaml.safe_dump({"same_run_as": "other"}))
+    _remove_unfinished_copy(folder)
+    assert [path.name for path in folder.iterdir()] == [".lock"]
+    (folder / "config.yml").write_text(yaml.safe_dump({"seed": 0}))  # a trained run's folder is left alone
+    _remove_unfinished_copy(folder)
+    assert (folder / "config.yml").exists()
 
 
 def _grid(tmp_path, values, seeds, budget, heartbeat_interval=60) -> AblationStudy:

@@ -87,7 +87,8 @@ def make_trial_env(
 def effective_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     """
     The :func:`make_trial_env` arguments that ``gym.make(env_id, **env_kwargs)`` amounts to: the id's registered
-    kwargs and the function's defaults filled in, so that two spellings of one env compare equal.
+    kwargs and the function's defaults filled in, so that ``{}`` and ``{"n_transitions": 5}`` compare equal. The env
+    class's own task arguments are compared as given (a default spelled out compares different).
 
     >>> import sb3_trmrl
     >>> effective_env_kwargs("TrMRL-PointGoal-v0", {"n_transitions": 5}) == effective_env_kwargs("TrMRL-PointGoal-v0", {})
