@@ -200,6 +200,12 @@ def _untried_points(grid: AblationStudy, study: optuna.Study) -> list[tuple[str,
     return [(label, seed) for label in grid.labels for seed in grid.seeds if (label, seed) not in states]
 
 
+def _saved_config(folder: Path) -> dict[str, Any]:
+    """A run folder's ``config.yml`` ({} when it has none)."""
+    path = folder / "config.yml"
+    return (yaml.safe_load(path.read_text()) or {}) if path.exists() else {}
+
+
 def _settings(config: dict[str, Any]) -> Any:
     """What a run trains, from its ``config.yml`` content: defaults, presets and registered env kwargs filled in."""
     from sb3_trmrl.envs import effective_env_kwargs
@@ -226,7 +232,7 @@ def _same_finished_run(grid: AblationStudy, folder: Path, config: dict[str, Any]
         if candidate == folder or not all((candidate / name).exists() for name in ("model.zip", "meta_test.json")):
             continue
         try:
-            saved = yaml.safe_load((candidate / "config.yml").read_text())
+            saved = _saved_config(candidate)
             same = not saved.get("same_run_as") and _settings(saved) == wanted
             if same:
                 MetaEvalResult.from_dict(json.loads((candidate / "meta_test.json").read_text()))
@@ -257,7 +263,7 @@ def _copy_finished_run(source: Path, folder: Path, record: dict[str, Any], log_f
         parts = path.relative_to(source).parts
         if path.is_file() and parts[0] not in ("checkpoints", ".lock", *last) and not path.name.startswith("."):
             copy(path)
-    config = yaml.safe_load((source / "config.yml").read_text())
+    config = _saved_config(source)
     config.update(record, same_run_as=source.relative_to(log_folder).as_posix())
     write_atomically(folder / "config.yml", lambda file: file.write(yaml.safe_dump(config).encode()))
     for name in last:
@@ -266,10 +272,7 @@ def _copy_finished_run(source: Path, folder: Path, record: dict[str, Any], log_f
 
 def _remove_unfinished_copy(folder: Path) -> None:
     """Empty ``folder`` (but its lock) when it holds a copy cut before its model: what it holds belongs to no run."""
-    config = folder / "config.yml"
-    if (folder / "model.zip").exists() or not config.exists():
-        return
-    if not (yaml.safe_load(config.read_text()) or {}).get("same_run_as"):
+    if (folder / "model.zip").exists() or not _saved_config(folder).get("same_run_as"):
         return
     for path in folder.iterdir():
         if path.name != ".lock":
@@ -280,11 +283,11 @@ def _check_budgets(grid: AblationStudy) -> None:
     """Refuse a grid whose run folders hold runs of another budget (the folders' paths do not name the budget)."""
     for label in grid.labels:
         for seed in grid.seeds:
-            config = grid.run_folder(label, seed) / "config.yml"
-            saved = (yaml.safe_load(config.read_text()) or {}).get("n_timesteps") if config.exists() else None
+            folder = grid.run_folder(label, seed)
+            saved = _saved_config(folder).get("n_timesteps")
             if saved is not None and int(saved) != grid.budget:
                 raise ValueError(
-                    f"{config.parent} holds a run of {int(saved)} env steps, not this grid's --budget {grid.budget}:"
+                    f"{folder} holds a run of {int(saved)} env steps, not this grid's --budget {grid.budget}:"
                     " give each budget its own --log-folder"
                 )
 
@@ -555,7 +558,7 @@ def report(
                 continue
             final = MetaEvalResult.from_dict(json.loads((folder / "meta_test.json").read_text()))
             finished.setdefault(variant.label, []).append((seed, curve, round(final.score(), 6)))
-            source = (yaml.safe_load((folder / "config.yml").read_text()) or {}).get("same_run_as")
+            source = _saved_config(folder).get("same_run_as")
             if source:
                 copies.setdefault(variant.label, {})[seed] = source
     # one grid of env steps for every line, from the first step that every run has logged (its first update)
