@@ -10,9 +10,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from sb3_trmrl.evaluation import META_EVAL_LOG, read_meta_eval_log
+from sb3_trmrl.run_folders import read_run_config
 
 __all__ = [
     "format_env_steps",
@@ -294,11 +294,9 @@ def memoryless_bound_of_run(folder: str | os.PathLike) -> float | None:
 
     :param folder: a run folder
     """
-    config = Path(folder) / "config.yml"
-    if not config.exists():
+    saved = read_run_config(folder)
+    if not saved:
         return None
-    with open(config) as file:
-        saved = yaml.safe_load(file)
     return memoryless_bound(saved["env_id"], (saved.get("hyperparams") or {}).get("env_kwargs"))
 
 

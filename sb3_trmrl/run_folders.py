@@ -14,11 +14,15 @@ import socket
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
-__all__ = ["LOCK_FILE", "RunFolderLock", "claim_new_run_folder", "numbered_run_folders"]
+import yaml
+
+__all__ = ["CONFIG_FILE", "LOCK_FILE", "RunFolderLock", "claim_new_run_folder", "numbered_run_folders", "read_run_config"]
 
 LOCK_FILE = ".lock"
+#: a run's resolved settings: everything needed to resume, evaluate or compare it
+CONFIG_FILE = "config.yml"
 
 
 class RunFolderLock:
@@ -90,6 +94,19 @@ class RunFolderLock:
 
     def __exit__(self, *exc_info: object) -> None:
         self.release()
+
+
+def read_run_config(folder: str | os.PathLike) -> dict[str, Any]:
+    """
+    A run folder's saved settings (its ``config.yml``), ``{}`` when it has none.
+
+    :param folder: a run folder
+    """
+    path = Path(folder) / CONFIG_FILE
+    if not path.exists():
+        return {}
+    with open(path) as file:
+        return yaml.safe_load(file) or {}
 
 
 def numbered_run_folders(base: str | os.PathLike) -> list[Path]:

@@ -42,7 +42,7 @@ from sb3_trmrl.checkpoints import (
     write_atomically,
 )
 from sb3_trmrl.evaluation import EVALUATION_OWNED_KEYS, META_EVAL_LOG, check_env_id
-from sb3_trmrl.run_folders import RunFolderLock, claim_new_run_folder, numbered_run_folders
+from sb3_trmrl.run_folders import CONFIG_FILE, RunFolderLock, claim_new_run_folder, numbered_run_folders, read_run_config
 from sb3_trmrl.schedules import GeometricDecaySchedule
 from sb3_trmrl.utils import check_choice
 
@@ -181,8 +181,9 @@ class Run:
         :param folder: a run folder
         """
         folder = Path(folder)
-        with open(folder / "config.yml") as file:
-            saved = yaml.safe_load(file)
+        saved = read_run_config(folder)
+        if not saved:
+            raise ValueError(f"No run in {folder}: it has no {CONFIG_FILE}")
         return cls(saved["env_id"], saved["method"], saved["algo"], saved["hyperparams"], saved["seed"], folder)
 
     def load_model(self, path: str | os.PathLike | None = None, device: str = "auto") -> BaseAlgorithm:
@@ -212,7 +213,7 @@ class Run:
         :return: the run, or None for a model saved outside a run folder
         """
         for folder in Path(model_path).resolve().parents[:2]:
-            if (folder / "config.yml").exists():
+            if (folder / CONFIG_FILE).exists():
                 return cls.from_folder(folder)
         return None
 
@@ -365,12 +366,11 @@ def _resumed_run(
 ) -> _Start:
     """The latest run folder of ``base``, claimed, with its saved settings and budget and its newest loadable checkpoint."""
     folder = (numbered_run_folders(base) or [base])[-1]
-    if not (folder / "config.yml").exists():
-        raise ValueError(f"--resume: no run to resume in {folder} (no config.yml)")
+    if not (folder / CONFIG_FILE).exists():
+        raise ValueError(f"--resume: no run to resume in {folder} (no {CONFIG_FILE})")
     lock = RunFolderLock(folder).acquire()
     try:
-        with open(folder / "config.yml") as file:
-            config = yaml.safe_load(file)
+        config = read_run_config(folder)
         hyperparams = {**config["hyperparams"], **overrides}  # the saved settings, not this call's config file
         normalizes = bool(evaluate_string(hyperparams.get("normalize", False)))
         checkpoint = latest_loadable_checkpoint(folder / "checkpoints", normalizes)
@@ -457,7 +457,7 @@ def _write_config_and_logger(model: BaseAlgorithm, start: _Start, verbose: int, 
     }
     if start.saved_config is not None:  # what the run was started with (a study trial, say) stays on record
         saved = {**start.saved_config, **saved}
-    write_atomically(run.folder / "config.yml", lambda file: file.write(yaml.safe_dump(saved).encode()))
+    write_atomically(run.folder / CONFIG_FILE, lambda file: file.write(yaml.safe_dump(saved).encode()))
     model.set_logger(configure(str(run.folder), ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]))
 
 

@@ -14,14 +14,8 @@ import yaml
 
 pytest.importorskip("optuna")
 
-from sb3_trmrl.ablations import (
-    AblationStudy,
-    _copy_finished_run,
-    _remove_unfinished_copy,
-    point_status,
-    run_points,
-    study_variants,
-)
+from sb3_trmrl.ablations import AblationStudy, point_status, run_points, study_variants
+from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy
 from sb3_trmrl.cli import main
 from sb3_trmrl.plots import read_progress
 
@@ -126,7 +120,7 @@ def test_a_copy_keeps_the_order_of_a_resumed_runs_segments(tmp_path):
         os.utime(source / name, (mtime, mtime))
     for name in ("config.yml", "model.zip", "meta_test.json"):
         (source / name).write_text("{}")
-    _copy_finished_run(source, copy, {"ablation": {}}, tmp_path)
+    copy_finished_run(source, copy, {"ablation": {}}, tmp_path)
     assert [list(a) for a in read_progress(copy)] == [list(a) for a in read_progress(source)] == [[100, 200, 300], [1, 2, 3]]
     assert yaml.safe_load((copy / "config.yml").read_text())["same_run_as"] == "source"
 
@@ -138,10 +132,10 @@ def test_a_copy_cut_before_its_model_is_emptied(tmp_path):
     (folder / "vecnormalize.pkl").write_text("x")
     (folder / ".lock").write_text("")
     (folder / "config.yml").write_text(yaml.safe_dump({"same_run_as": "other"}))
-    _remove_unfinished_copy(folder)
+    remove_unfinished_copy(folder)
     assert [path.name for path in folder.iterdir()] == [".lock"]
     (folder / "config.yml").write_text(yaml.safe_dump({"seed": 0}))  # a trained run's folder is left alone
-    _remove_unfinished_copy(folder)
+    remove_unfinished_copy(folder)
     assert (folder / "config.yml").exists()
 
 

@@ -1,0 +1,182 @@
+"""An ablation grid (Melo 2022, Appendix D): the studies, their variants, and variants x seeds of one env at one
+budget."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import optuna
+
+from sb3_trmrl.run_folders import read_run_config
+from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, make_storage
+from sb3_trmrl.utils import check_choice
+
+__all__ = ["STUDIES", "AblationStudy", "Variant", "check_budgets", "study_variants"]
+
+#: study -> (the paper's values, what they set)
+STUDIES: dict[str, tuple[tuple[str, ...], str]] = {
+    "tfixup": (("tfixup", "post_ln", "pre_ln", "none"), "initialisation and normalisation (Appendix D.1)"),
+    "window": (("1", "5", "10", "25", "50"), "working-memory length N, env kwarg n_transitions (Appendix D.2)"),
+    "layers": (("1", "4", "8", "12"), "encoder layers, policy kwarg n_layers (Appendix D.3)"),
+    "heads": (("1", "2", "4", "8"), "attention heads, policy kwarg n_heads (Appendix D.4; must divide d_model)"),
+}
+#: the tfixup study's variants: T-Fixup without LayerNorm (the paper's), standard Xavier init with post- or pre-LN,
+#: and standard init without any normalisation
+_TFIXUP_VARIANTS: dict[str, dict[str, Any]] = {
+    "tfixup": {"tfixup": True, "layer_norm": None},
+    "post_ln": {"tfixup": False, "layer_norm": "post"},
+    "pre_ln": {"tfixup": False, "layer_norm": "pre"},
+    "none": {"tfixup": False, "layer_norm": None},
+}
+
+
+@dataclass(frozen=True)
+class Variant:
+    """
+    One line of an ablation figure.
+
+    :param label: its name (a value of ``--values``)
+    :param policy_kwargs: entries merged into the config entry's ``policy_kwargs``
+    :param env_kwargs: entries merged into the config entry's ``env_kwargs``
+    """
+
+    label: str
+    policy_kwargs: dict[str, Any] = field(default_factory=dict)
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def params(self) -> dict[str, Any]:
+        """What the variant changes, as the report records it."""
+        return {
+            **({"policy_kwargs": self.policy_kwargs} if self.policy_kwargs else {}),
+            **({"env_kwargs": self.env_kwargs} if self.env_kwargs else {}),
+        }
+
+
+def _positive_ints(study: str, values: Sequence[str]) -> list[int]:
+    numbers = []
+    for value in values:
+        try:
+            number = int(value)
+        except ValueError:
+            number = 0
+        if number < 1:
+            raise ValueError(f"{study} values must be whole numbers >= 1, got {value!r}")
+        numbers.append(number)
+    return numbers
+
+
+def study_variants(study: str, values: Sequence[str] | None = None, d_model: int | None = None) -> list[Variant]:
+    """
+    The variants of an ablation study.
+
+    >>> [variant.label for variant in study_variants("layers")]
+    ['1', '4', '8', '12']
+    >>> study_variants("window", ["5"])[0].env_kwargs
+    {'n_transitions': 5}
+
+    :param study: one of :data:`STUDIES`
+    :param values: the variants (default: the study's values in :data:`STUDIES`)
+    :param d_model: the base architecture's d_model, to refuse head counts that do not divide it
+    :raises ValueError: naming the bad study or value and the allowed ones
+    """
+    check_choice("study", study, tuple(STUDIES))
+    values = list(values) if values else list(STUDIES[study][0])
+    if len(set(values)) != len(values):
+        raise ValueError(f"--values lists a variant twice: {values!r}")
+    if study == "tfixup":
+        for value in values:
+            check_choice("tfixup variant", value, tuple(_TFIXUP_VARIANTS))
+        return [Variant(value, policy_kwargs=dict(_TFIXUP_VARIANTS[value])) for value in values]
+    numbers = _positive_ints(study, values)
+    if study == "window":
+        return [Variant(str(n), env_kwargs={"n_transitions": n}) for n in numbers]
+    if study == "layers":
+        return [Variant(str(n), policy_kwargs={"n_layers": n}) for n in numbers]
+    if d_model is not None:
+        bad = [n for n in numbers if d_model % n]
+        if bad:
+            raise ValueError(f"heads values {bad!r} do not divide the base architecture's d_model {d_model}")
+    return [Variant(str(n), policy_kwargs={"n_heads": n}) for n in numbers]
+
+
+@dataclass
+class AblationStudy:
+    """
+    An ablation grid: variants × seeds of one env at one budget, its storage and where its run folders live.
+
+    :param study: one of :data:`STUDIES`
+    :param env_id: the env id
+    :param variants: the variants (:func:`study_variants`)
+    :param seeds: the seeds of every variant
+    :param budget: env steps per run
+    :param storage: the study storage (a ``.log`` journal file, ``postgresql://…``, ``sqlite:///…``)
+    :param log_folder: the root of the run folders: ``<log_folder>/<study>_<env_id>/<variant>/trmrl/<env_id>_<seed>``
+    :param save_freq: checkpoint interval of each run (env steps)
+    :param heartbeat_interval: seconds between a worker's heartbeats
+    :param study_name: the Optuna study's name (default ``ablate-<study>-<env_id>-<budget>``)
+    """
+
+    study: str
+    env_id: str
+    variants: list[Variant]
+    seeds: list[int]
+    budget: int
+    storage: str
+    log_folder: Path = Path("logs/ablations")
+    save_freq: int = 50_000
+    heartbeat_interval: int = DEFAULT_HEARTBEAT_INTERVAL
+    study_name: str | None = None
+
+    def __post_init__(self) -> None:
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"--seeds must list distinct seeds, got {self.seeds!r}")
+        if not (isinstance(self.budget, int) and self.budget > 0):
+            raise ValueError(f"--budget must be a positive number of env steps, got {self.budget!r}")
+        self.log_folder = Path(self.log_folder)
+        self.name = self.study_name or f"ablate-{self.study}-{self.env_id}-{self.budget}"
+
+    @property
+    def labels(self) -> list[str]:
+        return [variant.label for variant in self.variants]
+
+    def variant(self, label: str) -> Variant:
+        return next(variant for variant in self.variants if variant.label == label)
+
+    def run_folder(self, label: str, seed: int) -> Path:
+        """The run folder of one point."""
+        return self.log_folder / f"{self.study}_{self.env_id}" / label / "trmrl" / f"{self.env_id}_{seed}"
+
+    def open(self) -> optuna.Study:
+        """The Optuna study (created on first use); a worker with another grid for the same name is refused."""
+        grid = {"study": self.study, "env_id": self.env_id, "budget": self.budget, "labels": self.labels, "seeds": self.seeds}
+        study = optuna.create_study(
+            study_name=self.name,
+            storage=make_storage(self.storage, self.heartbeat_interval),
+            direction="maximize",
+            sampler=optuna.samplers.GridSampler({"variant": self.labels, "seed": self.seeds}, seed=0),
+            load_if_exists=True,
+        )
+        saved = study.user_attrs.get("grid")
+        if saved is None:
+            study.set_user_attr("grid", grid)
+        elif saved != grid:
+            raise ValueError(
+                f"The study {self.name!r} in {self.storage!r} holds another grid: {saved!r}; this call's: {grid!r}"
+            )
+        return study
+
+
+def check_budgets(grid: AblationStudy) -> None:
+    """Refuse a grid whose run folders hold runs of another budget (the folders' paths do not name the budget)."""
+    for label in grid.labels:
+        for seed in grid.seeds:
+            folder = grid.run_folder(label, seed)
+            saved = read_run_config(folder).get("n_timesteps")
+            if saved is not None and int(saved) != grid.budget:
+                raise ValueError(
+                    f"{folder} holds a run of {int(saved)} env steps, not this grid's --budget {grid.budget}:"
+                    " give each budget its own --log-folder"
+                )

@@ -1,0 +1,185 @@
+"""An ablation grid's report: per variant, the meta-training curves and held-out meta-tests of its finished points,
+their means and 95 % bootstrap intervals over seeds, as ``OUT.json`` and the figure ``OUT.png``."""
+
+from __future__ import annotations
+
+import json
+import platform
+import shlex
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+
+from sb3_trmrl.ablations.grid import STUDIES, AblationStudy, check_budgets
+from sb3_trmrl.run_folders import read_run_config
+
+__all__ = ["report"]
+
+
+def _bootstrap_interval(values: np.ndarray, n_resamples: int = 2000, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """95 % percentile-bootstrap interval of the mean over seeds (axis 0), per column."""
+    generator = np.random.default_rng(seed)
+    picks = generator.integers(0, len(values), size=(n_resamples, len(values)))
+    means = values[picks].mean(axis=1)  # (n_resamples, n_points)
+    return np.percentile(means, 2.5, axis=0), np.percentile(means, 97.5, axis=0)
+
+
+def _mean_and_interval(values: list[float]) -> dict[str, Any]:
+    """The mean over seeds and its 95 % bootstrap interval (None below two seeds: one seed has no spread to show)."""
+    if not values:
+        return {"mean": None, "interval": None}
+    if len(values) < 2:
+        return {"mean": round(float(values[0]), 6), "interval": None}
+    low, high = _bootstrap_interval(np.array(values, dtype=float)[:, None])
+    return {"mean": round(float(np.mean(values)), 6), "interval": [round(float(low[0]), 6), round(float(high[0]), 6)]}
+
+
+def _separated(variants: list[dict[str, Any]], quantity: str) -> list[list[str]]:
+    """
+    The pairs ``[a, b]`` of variants whose 95 % bootstrap intervals of ``quantity`` do not overlap, ``a`` above ``b``
+    (variants with fewer than two seeds have no interval and are in no pair).
+
+    >>> variants = [{"label": label, "summary": {"final": {"interval": interval}}}
+    ...             for label, interval in (("x", [1, 2]), ("y", [3, 4]), ("z", [1.5, 3.5]), ("w", None))]
+    >>> _separated(variants, "final")
+    [['y', 'x']]
+    """
+    intervals = {v["label"]: v["summary"][quantity]["interval"] for v in variants if v["summary"][quantity]["interval"]}
+    return [[a, b] for a, (low, _) in intervals.items() for b, (_, high) in intervals.items() if low > high]
+
+
+def report(
+    grid: AblationStudy, output: str | Path, n_points: int = 50, references: dict[str, float] | None = None
+) -> dict[str, Any]:
+    """
+    ``OUT.json`` and ``OUT.png`` from the finished points: per variant, the meta-training curve of each seed on a common
+    grid of env steps, and the held-out meta-test of each seed's final model (the paper's protocol). The figure's
+    left panel draws the curves (mean over seeds, 95 % bootstrap band), its right panel each seed's meta-test with
+    the ``references`` as grey dashed, dotted or dash-dotted lines.
+
+    :param grid: the ablation grid
+    :param output: the JSON path (the PNG goes beside it)
+    :param n_points: points of the common step grid
+    :param references: label -> meta-test score of a reference (a memoryless policy, an oracle), drawn on the
+        meta-test panel and recorded in the JSON
+    :return: the report
+    """
+    from sb3_trmrl.evaluation import MetaEvalResult
+    from sb3_trmrl.plots import read_progress
+
+    check_budgets(grid)
+    output = Path(output)
+    metaworld = "ML1" in grid.env_id or "ML45" in grid.env_id
+    key = "rollout/success_rate" if metaworld else "rollout/ep_rew_mean"
+    finished: dict[str, list[tuple[int, tuple[np.ndarray, np.ndarray], float]]] = {}
+    copies: dict[str, dict[int, str]] = {}
+    for variant in grid.variants:
+        for seed in grid.seeds:
+            folder = grid.run_folder(variant.label, seed)
+            if not (folder / "model.zip").exists() or not (folder / "meta_test.json").exists():
+                continue
+            curve = read_progress(folder, key)
+            if not len(curve[0]):
+                continue
+            final = MetaEvalResult.from_dict(json.loads((folder / "meta_test.json").read_text()))
+            finished.setdefault(variant.label, []).append((seed, curve, round(final.score(), 6)))
+            source = read_run_config(folder).get("same_run_as")
+            if source:
+                copies.setdefault(variant.label, {})[seed] = source
+    # one grid of env steps for every line, from the first step that every run has logged (its first update)
+    first = max([int(curve[0][0]) for points in finished.values() for _, curve, _ in points], default=grid.budget)
+    steps = np.unique(np.linspace(first, grid.budget, n_points).round().astype(int))
+    variants = []
+    for variant in grid.variants:
+        points = finished.get(variant.label, [])
+        curves = [np.interp(steps, *curve).round(6) for _, curve, _ in points]
+        finals = [final for _, _, final in points]
+        ends = [round(float(curve[steps >= 0.9 * grid.budget].mean()), 6) for curve in curves]
+        variants.append(
+            {
+                "label": variant.label,
+                "params": variant.params(),
+                "seeds": [seed for seed, _, _ in points],
+                "steps": steps.tolist(),
+                "curves": [curve.tolist() for curve in curves],
+                "final": finals,
+                "end_of_training": ends,
+                "summary": {"final": _mean_and_interval(finals), "end_of_training": _mean_and_interval(ends)},
+                "same_run_as": copies.get(variant.label, {}),
+            }
+        )
+    result = {
+        "study": grid.study,
+        "env_id": grid.env_id,
+        "budget_steps": grid.budget,
+        "metric": (
+            f"meta-training {'success rate' if metaworld else 'return per trial'} on training tasks ({key}, mean over the"
+            " last 100 trials); final: held-out meta-test of the final model, 20 tasks x 6 episodes, mean over episodes;"
+            " end_of_training: the curve's mean over the last 10 % of the budget; summary: mean over seeds and its 95 %"
+            " bootstrap interval; separated: pairs [a, b] whose intervals do not overlap, a above b"
+        ),
+        "variants": variants,
+        "separated": {quantity: _separated(variants, quantity) for quantity in ("final", "end_of_training")},
+        "references": dict(references or {}),
+        "command": shlex.join(["sb3-trmrl", "ablate", *sys.argv[2:]] if sys.argv[1:2] == ["ablate"] else sys.argv),
+        "machine": {
+            "platform": platform.platform(),
+            "processor": platform.processor(),
+            "torch": th.__version__,
+            "threads": th.get_num_threads(),
+        },
+    }
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(json.dumps(result, indent=2))
+    _plot_report(result, output.with_suffix(".png"), metaworld)
+    return result
+
+
+def _plot_report(result: dict[str, Any], output: Path, metaworld: bool) -> None:
+    """The report's figure: meta-training curves on the left, each seed's held-out meta-test on the right."""
+    from sb3_trmrl.plots import pyplot, set_env_steps_axis
+
+    plt = pyplot()
+    figure, (curves, finals) = plt.subplots(1, 2, figsize=(10, 4.5), gridspec_kw={"width_ratios": [2.2, 1]})
+    labels = []
+    for index, entry in enumerate(result["variants"]):
+        color = f"C{index % 10}"
+        labels.append(entry["label"])
+        if entry["curves"]:
+            values = np.array(entry["curves"])
+            seeds = f"{len(values)} seed{'s' * (len(values) != 1)}"
+            curves.plot(entry["steps"], values.mean(axis=0), color=color, label=f"{entry['label']} ({seeds})")
+            if len(values) > 1:
+                low, high = _bootstrap_interval(values)
+                curves.fill_between(entry["steps"], low, high, color=color, alpha=0.2)
+        if entry["final"]:
+            finals.scatter([index] * len(entry["final"]), entry["final"], color=color, alpha=0.6, s=18)
+            finals.plot([index - 0.3, index + 0.3], [np.mean(entry["final"])] * 2, color=color, linewidth=2)
+    for number, (label, value) in enumerate(result["references"].items()):
+        finals.axhline(value, color="0.4", linestyle=("--", ":", "-.")[number % 3], linewidth=1, label=label)
+    metric = "success rate" if metaworld else "return per trial"
+    curves.set(
+        title=f"{result['study']} ablation on {result['env_id']}: meta-training\nmean over seeds, band: 95 % bootstrap",
+        ylabel=f"training {metric}",
+    )
+    set_env_steps_axis(curves)
+    finals.set(
+        title="held-out meta-test of the final models\ndots: seeds, bars: mean",
+        ylabel="success rate" if metaworld else "return per episode",
+        xticks=range(len(labels)),
+        xticklabels=labels,
+        xlim=(-0.6, len(labels) - 0.4),
+    )
+    for axis in (curves, finals):
+        axis.grid(alpha=0.3)
+        axis.title.set_fontsize(9)
+    if curves.lines:
+        curves.legend(title=STUDIES[result["study"]][1].split(" (")[0], fontsize=8)
+    if result["references"]:
+        finals.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(output, dpi=120)
+    plt.close(figure)

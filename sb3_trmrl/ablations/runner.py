@@ -1,0 +1,141 @@
+"""Workers of an ablation grid: each takes an unfinished (variant, seed) point, trains or resumes its run and
+meta-tests it, until none is left."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import optuna
+from optuna.trial import FrozenTrial, TrialState
+
+from sb3_trmrl.ablations.grid import AblationStudy, check_budgets
+from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy, same_finished_run
+from sb3_trmrl.studies import fail_stale_trials, record_worker, retry_callback
+
+__all__ = ["run_points"]
+
+
+def _point_states(study: optuna.Study) -> dict[tuple[str, int], list[TrialState]]:
+    states: dict[tuple[str, int], list[TrialState]] = {}
+    for trial in study.get_trials(deepcopy=False):
+        if "variant" in trial.params and "seed" in trial.params:
+            states.setdefault((trial.params["variant"], trial.params["seed"]), []).append(trial.state)
+    return states
+
+
+def _untried_points(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, int]]:
+    states = _point_states(study)
+    return [(label, seed) for label in grid.labels for seed in grid.seeds if (label, seed) not in states]
+
+
+def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float:
+    """
+    One point: train (or resume) its run, meta-test its final model under the paper's protocol; the trial's value.
+    A point that trains what a finished point of another study trained is a copy of that run.
+    """
+    from sb3_trmrl.checkpoints import find_checkpoints
+    from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalResult, evaluate_meta
+    from sb3_trmrl.run_folders import RunFolderLock
+    from sb3_trmrl.training import CONFIG_DIR, METHODS, Run, evaluate_string, load_hyperparams, train
+
+    label = trial.suggest_categorical("variant", grid.labels)
+    seed = trial.suggest_categorical("seed", grid.seeds)
+    variant = grid.variant(label)
+    folder = grid.run_folder(label, seed)
+    name = f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}"
+    record_worker(trial, folder)
+    log_folder = folder.parent.parent  # train() puts the run in <log_folder>/trmrl/<env_id>_<seed>
+    started = time.monotonic()
+    if not (folder / "model.zip").exists():
+        lock = RunFolderLock(folder)
+        if not lock.try_acquire():  # another worker took the same point at the same moment: it finishes it
+            raise optuna.TrialPruned(f"{folder} is in use by a live process ({lock.holder()})")
+        record = {"ablation": {"study": grid.study, "variant": label, **variant.params()}}
+        entry = load_hyperparams(CONFIG_DIR / METHODS["trmrl"][1], grid.env_id)
+        overrides = {
+            "policy_kwargs": {**(evaluate_string(entry.get("policy_kwargs")) or {}), **variant.policy_kwargs},
+            "env_kwargs": {**(entry.get("env_kwargs") or {}), **variant.env_kwargs},
+        }
+        algo = METHODS["trmrl"][0]
+        config = {"env_id": grid.env_id, "method": "trmrl", "algo": algo, "seed": seed, "n_timesteps": grid.budget}
+        try:
+            remove_unfinished_copy(folder)
+            checkpoints = find_checkpoints(folder / "checkpoints")
+            same = None
+            if not checkpoints:
+                same = same_finished_run(grid, folder, {**config, "hyperparams": {**entry, **overrides}})
+            if same is not None:
+                copy_finished_run(same, folder, record, grid.log_folder)
+        finally:
+            lock.release()
+        if same is not None:
+            print(f"{name}: the same settings as {same}, copied", flush=True)
+        else:
+            print(f"{name}: training from step {checkpoints[0].steps if checkpoints else 0} of {grid.budget}", flush=True)
+            train(
+                grid.env_id,
+                seed=seed,
+                n_timesteps=grid.budget,
+                log_folder=log_folder,
+                save_freq=grid.save_freq,
+                resume=bool(checkpoints),
+                progress_bar=False,
+                device=device,
+                verbose=0,
+                overrides=overrides if not checkpoints else None,
+                extra_config=record,
+            )
+    result_path = folder / "meta_test.json"
+    if not result_path.exists():
+        run = Run.from_folder(folder)
+        model = run.load_model(device=device)
+        result = evaluate_meta(model, grid.env_id, **META_TEST_PROTOCOLS["paper"].kwargs(), **run.meta_test_kwargs())
+        result.save(result_path)
+    score = MetaEvalResult.from_dict(json.loads(result_path.read_text())).score()
+    print(f"{name}: held-out meta-test {score:.4g} ({time.monotonic() - started:.0f} s)", flush=True)
+    return score
+
+
+def _retry_failed(study: optuna.Study, trial: FrozenTrial) -> None:
+    """Re-queue a point whose trial raised (as a killed worker's is re-queued), up to ``studies.MAX_RETRY`` times."""
+    if trial.state == TrialState.FAIL:
+        retry_callback()(study, trial)
+
+
+def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None = None) -> int:
+    """
+    Work through the grid's unfinished points until none is left (or ``max_points`` were run): queued retries of
+    killed or failed points first, then untried points (Optuna's ``GridSampler`` picks them).
+
+    :param grid: the ablation grid
+    :param device: torch device
+    :param max_points: stop after this many points (None: until the grid is done)
+    :return: the number of points this call ran
+    """
+    check_budgets(grid)
+    study = grid.open()
+    done = 0
+    while max_points is None or done < max_points:
+        fail_stale_trials(study)  # a dead worker's point is queued again before the grid is read
+        waiting = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
+        untried = _untried_points(grid, study)
+        if not waiting and not untried:
+            break
+        print(f"ablate {grid.study} {grid.env_id}: {len(untried)} untried, {len(waiting)} queued points", flush=True)
+        study.optimize(
+            lambda trial: _train_point(grid, trial, device),
+            n_trials=1,
+            catch=(Exception,),
+            callbacks=[_retry_failed],
+        )
+        done += 1
+    states = _point_states(study)
+    running = sum(TrialState.RUNNING in s and TrialState.COMPLETE not in s for s in states.values())
+    complete = sum(TrialState.COMPLETE in s for s in states.values())
+    print(
+        f"ablate {grid.study} {grid.env_id}: {complete} of {len(grid.labels) * len(grid.seeds)} points complete,"
+        f" {running} running on other workers; this call ran {done}",
+        flush=True,
+    )
+    return done

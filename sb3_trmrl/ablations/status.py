@@ -1,0 +1,104 @@
+"""Where each point of an ablation grid stands: its state, steps, speed, worker and meta-test."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+from typing import Any
+
+import numpy as np
+import optuna
+from optuna.trial import FrozenTrial, TrialState
+
+from sb3_trmrl.ablations.grid import AblationStudy
+from sb3_trmrl.studies import make_storage
+
+__all__ = ["point_status", "print_status"]
+
+
+def _worker_alive(trial: FrozenTrial) -> bool | None:
+    """Whether a running trial's worker process lives (None when it runs on another host)."""
+    if trial.user_attrs.get("host") != socket.gethostname() or "pid" not in trial.user_attrs:
+        return None
+    try:
+        os.kill(int(trial.user_attrs["pid"]), 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+#: which of a point's trials says where it stands: a finished one, else a live or queued one, else the latest other
+#: (a pruned trial is a worker that found the point taken by another)
+_STATE_RANK = {TrialState.COMPLETE: 3, TrialState.RUNNING: 2, TrialState.WAITING: 2}
+
+
+def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
+    """
+    Where each (variant, seed) point of the grid stands: its state (``complete``, ``running``, ``queued``, ``failed``,
+    ``untried``; ``running, worker dead`` for a killed worker on this host, which the next worker re-runs), the env
+    steps its run has logged, its last training speed, its worker and its held-out meta-test.
+
+    :param grid: the ablation grid
+    :return: one dict per point, in grid order
+    :raises ValueError: when the storage holds no such study (the status creates nothing)
+    """
+    from sb3_trmrl.evaluation import MetaEvalResult
+    from sb3_trmrl.plots import read_progress
+
+    try:
+        study = optuna.load_study(study_name=grid.name, storage=make_storage(grid.storage, grid.heartbeat_interval))
+    except KeyError:
+        raise ValueError(
+            f"No study {grid.name!r} in {grid.storage!r}: no worker has started this grid (same study, env and --budget)"
+        ) from None
+    trials: dict[tuple[str, int], list[FrozenTrial]] = {}
+    for trial in study.get_trials(deepcopy=False):
+        if "variant" in trial.params and "seed" in trial.params:
+            trials.setdefault((trial.params["variant"], trial.params["seed"]), []).append(trial)
+    names = {TrialState.COMPLETE: "complete", TrialState.RUNNING: "running", TrialState.WAITING: "queued"}
+    rows = []
+    for label in grid.labels:
+        for seed in grid.seeds:
+            folder = grid.run_folder(label, seed)
+            history = trials.get((label, seed), [])
+            latest = max(history, key=lambda trial: (_STATE_RANK.get(trial.state, 0), trial.number), default=None)
+            state = "untried" if latest is None else names.get(latest.state, "failed")
+            if latest is not None and latest.state == TrialState.RUNNING and _worker_alive(latest) is False:
+                state = "running, worker dead"
+            steps, fps = read_progress(folder, "time/fps")
+            result = folder / "meta_test.json"
+            rows.append(
+                {
+                    "variant": label,
+                    "seed": seed,
+                    "state": state,
+                    "steps": int(steps[-1]) if len(steps) else 0,
+                    "fps": float(fps[-1]) if len(fps) else None,
+                    "worker": f"{latest.user_attrs.get('host')}:{latest.user_attrs.get('pid')}" if latest else None,
+                    "meta_test": (
+                        MetaEvalResult.from_dict(json.loads(result.read_text())).score() if result.exists() else None
+                    ),
+                }
+            )
+    return rows
+
+
+def print_status(grid: AblationStudy) -> None:
+    from sb3_trmrl.plots import format_env_steps
+
+    rows = point_status(grid)
+    print(f"{'variant':<10} {'seed':>4}  {'state':<22} {'env steps':>15} {'steps/s':>8}  {'worker':<24} meta-test")
+    for row in rows:
+        steps = f"{format_env_steps(row['steps'])} / {format_env_steps(grid.budget)}"
+        fps = "" if row["fps"] is None else f"{row['fps']:.0f}"
+        worker = row["worker"] if row["state"].startswith("running") else ""
+        score = "" if row["meta_test"] is None else f"{row['meta_test']:.4g}"
+        print(f"{row['variant']:<10} {row['seed']:>4}  {row['state']:<22} {steps:>15} {fps:>8}  {worker:<24} {score}")
+    left = sum(max(0, grid.budget - row["steps"]) for row in rows if row["state"] != "complete")
+    rates = [row["fps"] for row in rows if row["fps"]]
+    hours = f", about {left / np.mean(rates) / 3600:.1f} h of one worker at the logged speeds" if rates and left else ""
+    done = sum(row["state"] == "complete" for row in rows)
+    print(f"{done} of {len(rows)} points complete; {format_env_steps(left)} env steps left{hours}")
