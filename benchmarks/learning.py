@@ -51,7 +51,6 @@ from typing import Any
 
 import numpy as np
 import torch as th
-import yaml
 
 import sb3_trmrl
 from sb3_trmrl import ENV_IDS
@@ -66,6 +65,7 @@ from sb3_trmrl.evaluation import (
 )
 from sb3_trmrl.metaworld_evaluation import evaluate_metaworld
 from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
+from sb3_trmrl.run_folders import read_run_config
 from sb3_trmrl.training import CONFIG_DIR, METHODS, Run, load_hyperparams, train
 
 #: the default run folder (``--runs-folder``)
@@ -89,8 +89,7 @@ def _finished(folder: Path, budget: int) -> bool:
     steps = _model_steps(model)
     if steps < budget:
         return False
-    with open(config) as file:
-        trained_for = int(yaml.safe_load(file)["n_timesteps"])
+    trained_for = int(read_run_config(folder)["n_timesteps"])
     if trained_for != budget:
         raise SystemExit(
             f"{folder} holds a model of {steps} steps from a run for {trained_for} steps, not --budget {budget}: "

@@ -98,15 +98,21 @@ class RunFolderLock:
 
 def read_run_config(folder: str | os.PathLike) -> dict[str, Any]:
     """
-    A run folder's saved settings (its ``config.yml``), ``{}`` when it has none.
+    A run folder's saved settings (its ``config.yml``), ``{}`` when it has none or an empty one.
 
     :param folder: a run folder
+    :raises ValueError: when the file holds something other than a mapping
     """
     path = Path(folder) / CONFIG_FILE
     if not path.exists():
         return {}
     with open(path) as file:
-        return yaml.safe_load(file) or {}
+        saved = yaml.safe_load(file)
+    if saved is None:
+        return {}
+    if not isinstance(saved, dict):
+        raise ValueError(f"{path} holds a {type(saved).__name__}, not the mapping of a run's settings")
+    return saved
 
 
 def numbered_run_folders(base: str | os.PathLike) -> list[Path]:

@@ -179,11 +179,12 @@ class Run:
         The run saved in ``folder`` (its ``config.yml``).
 
         :param folder: a run folder
+        :raises ValueError: when ``folder`` has no ``config.yml``, or an empty one
         """
         folder = Path(folder)
         saved = read_run_config(folder)
         if not saved:
-            raise ValueError(f"No run in {folder}: it has no {CONFIG_FILE}")
+            raise ValueError(f"No run in {folder}: its {CONFIG_FILE} is missing or empty")
         return cls(saved["env_id"], saved["method"], saved["algo"], saved["hyperparams"], saved["seed"], folder)
 
     def load_model(self, path: str | os.PathLike | None = None, device: str = "auto") -> BaseAlgorithm:

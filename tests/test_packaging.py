@@ -21,7 +21,9 @@ def test_installed_wheel_trains_from_its_own_configs(tmp_path):
     for config in ("ppo.yml", "ppo_paper.yml", "ppo_mlp.yml", "ppo_oracle.yml", "ppo_lstm.yml"):
         assert f"sb3_trmrl/zoo_configs/{config}" in names
     sources = {path.relative_to(ROOT).as_posix() for path in (ROOT / "sb3_trmrl").rglob("*.py")}
-    assert sources - set(names) == set(), "modules missing from the wheel (setup.cfg's packages)"
+    shipped = {name for name in names if name.startswith("sb3_trmrl/") and name.endswith(".py")}
+    assert sources - shipped == set(), "modules missing from the wheel (setup.cfg's packages)"
+    assert shipped - sources == set(), "modules in the wheel that the source tree lacks (a stale build/: make clean)"
     subprocess.run([*pip, "install", "--no-deps", "-q", "--target", str(site), str(wheel)], check=True)
     environment = {**os.environ, "PYTHONPATH": str(site)}
     script = (

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from sb3_trmrl.run_folders import LOCK_FILE, RunFolderLock, claim_new_run_folder, numbered_run_folders
+from sb3_trmrl.run_folders import LOCK_FILE, RunFolderLock, claim_new_run_folder, numbered_run_folders, read_run_config
 
 HOLD = """
 import sys, time
@@ -70,3 +70,14 @@ def test_two_processes_started_together_get_two_folders(tmp_path):
     )
     names = sorted(p.communicate(timeout=60)[0].strip() for p in processes)
     assert names == ["run", "run_2"]
+
+
+def test_read_run_config(tmp_path):
+    assert read_run_config(tmp_path) == {}  # no config.yml: no run
+    (tmp_path / "config.yml").write_text("")
+    assert read_run_config(tmp_path) == {}
+    (tmp_path / "config.yml").write_text("env_id: TrMRL-PointGoal-v0\nseed: 3\n")
+    assert read_run_config(tmp_path) == {"env_id": "TrMRL-PointGoal-v0", "seed": 3}
+    (tmp_path / "config.yml").write_text("- a list\n")
+    with pytest.raises(ValueError, match=r"config.yml holds a list, not the mapping of a run's settings"):
+        read_run_config(tmp_path)

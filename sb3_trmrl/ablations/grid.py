@@ -1,5 +1,4 @@
-"""An ablation grid (Melo 2022, Appendix D): the studies, their variants, and variants x seeds of one env at one
-budget."""
+"""Ablation grids (Melo 2022, Appendix D): the studies, their variants, and variants x seeds of one env and budget."""
 
 from __future__ import annotations
 
@@ -170,7 +169,12 @@ class AblationStudy:
 
 
 def check_budgets(grid: AblationStudy) -> None:
-    """Refuse a grid whose run folders hold runs of another budget (the folders' paths do not name the budget)."""
+    """
+    Refuse a grid whose run folders hold runs of another budget (the folders' paths do not name the budget).
+
+    :param grid: the ablation grid
+    :raises ValueError: naming the folder, its budget and the grid's
+    """
     for label in grid.labels:
         for seed in grid.seeds:
             folder = grid.run_folder(label, seed)

@@ -1,5 +1,4 @@
-"""An ablation grid's report: per variant, the meta-training curves and held-out meta-tests of its finished points,
-their means and 95 % bootstrap intervals over seeds, as ``OUT.json`` and the figure ``OUT.png``."""
+"""An ablation grid's report: curves, meta-tests and their 95 % bootstrap intervals, as ``OUT.json`` and ``OUT.png``."""
 
 from __future__ import annotations
 

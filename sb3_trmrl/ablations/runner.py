@@ -1,5 +1,4 @@
-"""Workers of an ablation grid: each takes an unfinished (variant, seed) point, trains or resumes its run and
-meta-tests it, until none is left."""
+"""Workers of an ablation grid: each trains or resumes unfinished (variant, seed) points and meta-tests them."""
 
 from __future__ import annotations
 

@@ -1,5 +1,4 @@
-"""Runs shared between studies: a grid point that trains what a finished point of another study trained is a copy of
-that run (the base architecture is a variant of several studies)."""
+"""Runs shared between studies: a point that trains what another study's finished point trained copies that run."""
 
 from __future__ import annotations
 
@@ -11,12 +10,12 @@ from typing import Any
 import yaml
 
 from sb3_trmrl.ablations.grid import AblationStudy
-from sb3_trmrl.run_folders import read_run_config
+from sb3_trmrl.run_folders import CONFIG_FILE, read_run_config
 
 __all__ = ["copy_finished_run", "remove_unfinished_copy", "same_finished_run"]
 
 
-def _settings(config: dict[str, Any]) -> Any:
+def _settings(config: dict[str, Any]) -> dict[str, Any]:
     """What a run trains, from its ``config.yml`` content: defaults, presets and registered env kwargs filled in."""
     from sb3_trmrl.envs import effective_env_kwargs
     from sb3_trmrl.policies import effective_policy_kwargs
@@ -32,7 +31,12 @@ def _settings(config: dict[str, Any]) -> Any:
 def same_finished_run(grid: AblationStudy, folder: Path, config: dict[str, Any]) -> Path | None:
     """
     A finished point of any study in ``grid.log_folder`` that trains what ``config`` trains (the base architecture is
-    a variant of several studies: 8 heads, N = 5 and T-Fixup are the same run), or None.
+    a variant of several studies: 8 heads, N = 5 and T-Fixup are the same run), or None. Copies, unfinished runs and
+    folders that cannot be read are no sources.
+
+    :param grid: the ablation grid of the point
+    :param folder: the point's run folder (never its own source)
+    :param config: what the point would write to its ``config.yml``
     """
     from sb3_trmrl.evaluation import MetaEvalResult
 
@@ -59,6 +63,11 @@ def copy_finished_run(source: Path, folder: Path, record: dict[str, Any], log_fo
     Copy a finished run into ``folder`` (held by the caller's lock) without its checkpoints, with the files' times:
     its model last and its meta-test after it, each written atomically, so a kill mid-copy leaves a point that is
     copied again or re-tested. ``config.yml`` records the source as ``same_run_as``, relative to ``log_folder``.
+
+    :param source: a finished run folder (:func:`same_finished_run`)
+    :param folder: the point's run folder
+    :param record: entries for the copy's ``config.yml`` (the point's ablation study and variant)
+    :param log_folder: the grid's root folder
     """
     from sb3_trmrl.checkpoints import write_atomically
 
@@ -75,13 +84,17 @@ def copy_finished_run(source: Path, folder: Path, record: dict[str, Any], log_fo
             copy(path)
     config = read_run_config(source)
     config.update(record, same_run_as=source.relative_to(log_folder).as_posix())
-    write_atomically(folder / "config.yml", lambda file: file.write(yaml.safe_dump(config).encode()))
+    write_atomically(folder / CONFIG_FILE, lambda file: file.write(yaml.safe_dump(config).encode()))
     for name in last:
         copy(source / name)
 
 
 def remove_unfinished_copy(folder: Path) -> None:
-    """Empty ``folder`` (but its lock) when it holds a copy cut before its model: what it holds belongs to no run."""
+    """
+    Empty ``folder`` (but its lock) when it holds a copy cut before its model: what it holds belongs to no run.
+
+    :param folder: a point's run folder, held by the caller's lock
+    """
     if (folder / "model.zip").exists() or not read_run_config(folder).get("same_run_as"):
         return
     for path in folder.iterdir():

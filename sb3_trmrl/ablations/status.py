@@ -87,6 +87,12 @@ def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
 
 
 def print_status(grid: AblationStudy) -> None:
+    """
+    Print :func:`point_status` as a table, then the env steps left and their cost to one worker at the logged speeds.
+
+    :param grid: the ablation grid
+    :raises ValueError: when the storage holds no such study
+    """
     from sb3_trmrl.plots import format_env_steps
 
     rows = point_status(grid)
