@@ -394,7 +394,7 @@ def _new_run(
     lock = claim_new_run_folder(base, _holds_results)
     folder = lock.folder
     # an earlier attempt here saved no model: its logs (and best/ model) are stale; the lock says nobody uses them
-    for stale in [folder / META_EVAL_LOG, *folder.glob("progress*.csv")]:
+    for stale in [folder / META_EVAL_LOG, *folder.glob("progress*.csv"), *folder.glob("events.out.tfevents.*")]:
         stale.unlink(missing_ok=True)
     shutil.rmtree(folder / "best", ignore_errors=True)
     shutil.rmtree(folder / "monitor", ignore_errors=True)

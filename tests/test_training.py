@@ -279,10 +279,12 @@ def test_fresh_run_drops_an_earlier_attempts_logs_and_best(tmp_path):
     """A run that saved no model leaves logs and a best/ behind; a fresh run in its folder must not report them."""
     folder = tmp_path / "trmrl" / f"{ENV_ID}_0"
     (folder / "best").mkdir(parents=True)
-    for stale in ("meta_eval.jsonl", "progress.csv", "best/best_model.zip", "best/best_model_vecnormalize.pkl"):
+    stale_events = "events.out.tfevents.1797580188.vm.13206.5"  # TensorBoard's log of the attempt
+    for stale in ("meta_eval.jsonl", "progress.csv", stale_events, "best/best_model.zip", "best/best_model_vecnormalize.pkl"):
         (folder / stale).write_text("stale")
     _, run = train(ENV_ID, n_timesteps=80, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=TINY)
     assert run.folder == folder and (folder / "model.zip").exists()
+    assert not (folder / stale_events).exists() and len(list(folder.glob("events.out.tfevents.*"))) == 1
     assert not (folder / "best").exists() and not (folder / "meta_eval.jsonl").exists()  # no meta-evaluation this time
     assert (folder / "progress.csv").read_text() != "stale"
 
