@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 import yaml
@@ -181,3 +183,14 @@ def test_another_grid_under_the_same_name_is_refused(tmp_path):
             str(tmp_path / "s.log"),
             study_name="ablate-heads-TrMRL-PointGoal-v0-640",
         ).open()
+
+
+def test_the_python_example_of_the_docs_runs(tmp_path, monkeypatch):
+    """docs/studies.md's ablation grid from Python: its one ``python`` block, run as written."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "studies.md").read_text()
+    (block,) = re.findall(r"```python\n(.*?)```", text, flags=re.DOTALL)
+    monkeypatch.chdir(tmp_path)
+    exec(compile(block, "docs/studies.md", "exec"), {})
+    result = json.loads((tmp_path / "heads.json").read_text())
+    assert [(v["label"], v["seeds"]) for v in result["variants"]] == [("1", [0]), ("2", [0])]
+    assert (tmp_path / "heads.png").exists()
