@@ -14,7 +14,7 @@ from optuna.trial import FrozenTrial, TrialState
 from sb3_trmrl.ablations.grid import AblationStudy
 from sb3_trmrl.studies import make_storage
 
-__all__ = ["point_status", "print_status"]
+__all__ = ["point_status", "print_status", "seconds_left"]
 
 
 def _worker_alive(trial: FrozenTrial) -> bool | None:
@@ -104,7 +104,41 @@ def print_status(grid: AblationStudy) -> None:
         score = "" if row["meta_test"] is None else f"{row['meta_test']:.4g}"
         print(f"{row['variant']:<10} {row['seed']:>4}  {row['state']:<22} {steps:>15} {fps:>8}  {worker:<24} {score}")
     left = sum(max(0, grid.budget - row["steps"]) for row in rows if row["state"] != "complete")
-    rates = [row["fps"] for row in rows if row["fps"]]
-    hours = f", about {left / np.mean(rates) / 3600:.1f} h of one worker at the logged speeds" if rates and left else ""
+    seconds = seconds_left(rows, grid.budget)
+    hours = "" if seconds is None or not left else f", about {seconds / 3600:.1f} h of one worker at the logged speeds"
+    untimed = sorted({row["variant"] for row in rows} - {row["variant"] for row in rows if row["fps"]}, key=grid.labels.index)
+    if hours and untimed:
+        hours += f" (variants {', '.join(untimed)} at the others' mean speed)"
     done = sum(row["state"] == "complete" for row in rows)
     print(f"{done} of {len(rows)} points complete; {format_env_steps(left)} env steps left{hours}")
+
+
+def seconds_left(rows: list[dict[str, Any]], budget: int) -> float | None:
+    """
+    What the unfinished points of :func:`point_status` cost one worker: each point's steps left at its variant's mean
+    logged speed (a variant's cost grows with N or the layers), a variant without one at the mean of all logged speeds.
+
+    >>> rows = [{"variant": "1", "state": "complete", "steps": 100, "fps": 10.0},
+    ...         {"variant": "1", "state": "untried", "steps": 0, "fps": None},
+    ...         {"variant": "2", "state": "running", "steps": 50, "fps": 5.0},
+    ...         {"variant": "3", "state": "untried", "steps": 0, "fps": None}]
+    >>> seconds_left(rows, 100)  # 100 / 10 + 50 / 5 + 100 / 7.5
+    33.3
+
+    :param rows: the grid's points, as :func:`point_status` gives them
+    :param budget: env steps per point
+    :return: seconds, or None when no point has logged a speed
+    """
+    rates: dict[str, list[float]] = {}
+    for row in rows:
+        if row["fps"]:
+            rates.setdefault(row["variant"], []).append(row["fps"])
+    if not rates:
+        return None
+    overall = float(np.mean([rate for values in rates.values() for rate in values]))
+    total = sum(
+        max(0, budget - row["steps"]) / (float(np.mean(rates[row["variant"]])) if row["variant"] in rates else overall)
+        for row in rows
+        if row["state"] != "complete"
+    )
+    return round(total, 1)
