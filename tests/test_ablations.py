@@ -20,6 +20,7 @@ from sb3_trmrl.ablations import AblationStudy, point_status, run_points, study_v
 from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy
 from sb3_trmrl.cli import main
 from sb3_trmrl.plots import read_progress
+from sb3_trmrl.training import CONFIG_DIR
 
 ENV_ID = "TrMRL-PointGoal-v0"
 
@@ -78,6 +79,10 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
         run_points(_grid(tmp_path, ["1", "2"], [0], 2560))
     with pytest.raises(ValueError, match="No study 'ablate-heads-TrMRL-PointGoal-v0-2560'"):
         point_status(_grid(tmp_path, ["1", "2"], [0], 2560))
+    elsewhere = tmp_path / "elsewhere"
+    with pytest.raises(SystemExit, match="sb3-trmrl: error: No study 'ablate-heads-TrMRL-PointGoal-v0-1280'"):
+        main([*command[:-2], "--log-folder", str(elsewhere), "--storage", str(elsewhere / "s.log"), "--status"])
+    assert not elsewhere.exists(), "the status of a grid nobody started creates nothing"
 
 
 def test_a_point_that_another_study_ran_is_copied_not_trained(tmp_path, monkeypatch):
@@ -194,3 +199,19 @@ def test_the_python_example_of_the_docs_runs(tmp_path, monkeypatch):
     result = json.loads((tmp_path / "heads.json").read_text())
     assert [(v["label"], v["seeds"]) for v in result["variants"]] == [("1", [0]), ("2", [0])]
     assert (tmp_path / "heads.png").exists()
+
+
+def test_a_conf_file_is_the_base_and_its_run_folders_are_kept_apart(tmp_path, monkeypatch):
+    """``--conf-file`` replaces the packaged ppo.yml as the base; a grid of another base is refused in its folders."""
+    monkeypatch.chdir(tmp_path)
+    entry = yaml.safe_load((CONFIG_DIR / "ppo.yml").read_text())[ENV_ID]
+    (tmp_path / "mine.yml").write_text(yaml.safe_dump({ENV_ID: {**entry, "gamma": 0.5}}))
+    command = ["ablate", "heads", ENV_ID, "--values", "1", "--seeds", "0", "--budget", "1280", "--storage", "s.log"]
+    main([*command, "--conf-file", "mine.yml"])
+    folder = tmp_path / "logs" / "ablations" / f"heads_{ENV_ID}" / "1" / "trmrl" / f"{ENV_ID}_0"
+    saved = yaml.safe_load((folder / "config.yml").read_text())
+    assert saved["hyperparams"]["gamma"] == 0.5 and saved["ablation"]["conf_file"] == "mine.yml"
+    assert re.fullmatch(r"[0-9a-f]{12}", saved["ablation"]["base"]) and (folder / "meta_test.json").exists()
+    held = rf"holds a run of mine.yml \(base {saved['ablation']['base']}\), not of this grid's the packaged ppo.yml"
+    with pytest.raises(SystemExit, match=held + ": give each --conf-file its own --log-folder"):
+        main(command)

@@ -50,6 +50,12 @@ def _parser() -> argparse.ArgumentParser:
         help="a .log journal file (default <log-folder>/ablations.log), postgresql://… or sqlite:///…",
     )
     parser.add_argument("--study-name", default=None, help="default: ablate-<study>-<env_id>-<budget>")
+    parser.add_argument(
+        "--conf-file",
+        default=None,
+        help="the RL-Zoo yaml whose entry for ENV_ID is the base every variant changes (default: the packaged ppo.yml;"
+        " zoo_configs/ppo_paper.yml for the paper's model); give each its own --log-folder",
+    )
     parser.add_argument("--log-folder", default="logs/ablations", help="root of the points' run folders")
     parser.add_argument("--save-freq", type=int, default=50_000, help="checkpoint every N env steps")
     parser.add_argument("--heartbeat-interval", type=int, default=DEFAULT_HEARTBEAT_INTERVAL, help="seconds (default 60)")
@@ -72,7 +78,7 @@ def main(argv: list[str] | None = None) -> None:
     """``sb3-trmrl ablate``: run the grid's unfinished points, or write its report."""
     import sb3_trmrl  # noqa: F401  (registers the env ids)
     from sb3_trmrl.evaluation import check_env_id
-    from sb3_trmrl.training import CONFIG_DIR, evaluate_string, load_hyperparams
+    from sb3_trmrl.training import evaluate_string
 
     parser = _parser()
     args = parser.parse_args(argv)
@@ -82,16 +88,10 @@ def main(argv: list[str] | None = None) -> None:
     if len(set(labels)) != len(labels):
         parser.error(f"--reference gives a label twice: {labels!r}")
     check_env_id(args.env_id)
-    entry = load_hyperparams(CONFIG_DIR / "ppo.yml", args.env_id)
-    base = evaluate_string(entry.get("policy_kwargs")) or {}
-    from sb3_trmrl.policies import PRESETS
-
-    d_model = base.get("d_model") or PRESETS[base.get("preset", "paper_mujoco")]["d_model"]
-    variants = study_variants(args.study, args.values.split(",") if args.values else None, d_model)
     grid = AblationStudy(
         args.study,
         args.env_id,
-        variants,
+        study_variants(args.study, args.values.split(",") if args.values else None),
         args.seeds,
         args.budget,
         args.storage or str(Path(args.log_folder) / "ablations.log"),
@@ -99,7 +99,13 @@ def main(argv: list[str] | None = None) -> None:
         args.save_freq,
         args.heartbeat_interval,
         args.study_name,
+        args.conf_file,
     )
+    from sb3_trmrl.policies import PRESETS
+
+    base = evaluate_string(grid.base_entry().get("policy_kwargs")) or {}
+    d_model = base.get("d_model") or PRESETS[base.get("preset", "paper_mujoco")]["d_model"]
+    grid.variants = study_variants(args.study, args.values.split(",") if args.values else None, d_model)
     if args.status:
         print_status(grid)
         return

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,7 +15,7 @@ from sb3_trmrl.run_folders import read_run_config
 from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, make_storage
 from sb3_trmrl.utils import check_choice
 
-__all__ = ["STUDIES", "AblationStudy", "Variant", "check_budgets", "study_variants"]
+__all__ = ["STUDIES", "AblationStudy", "Variant", "check_run_folders", "study_variants"]
 
 #: study -> (the paper's values, what they set)
 STUDIES: dict[str, tuple[tuple[str, ...], str]] = {
@@ -116,6 +118,9 @@ class AblationStudy:
     :param save_freq: checkpoint interval of each run (env steps)
     :param heartbeat_interval: seconds between a worker's heartbeats
     :param study_name: the Optuna study's name (default ``ablate-<study>-<env_id>-<budget>``)
+    :param conf_file: the RL-Zoo yaml whose ``env_id`` entry is the base every variant changes (default: the packaged
+        ``zoo_configs/ppo.yml``; ``zoo_configs/ppo_paper.yml`` ablates the paper's model). A grid with a ``conf_file``
+        is told apart by a digest of that entry (:attr:`base_id`), which its study and its run folders record
     """
 
     study: str
@@ -128,6 +133,7 @@ class AblationStudy:
     save_freq: int = 50_000
     heartbeat_interval: int = DEFAULT_HEARTBEAT_INTERVAL
     study_name: str | None = None
+    conf_file: str | None = None
 
     def __post_init__(self) -> None:
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
@@ -136,6 +142,21 @@ class AblationStudy:
             raise ValueError(f"--budget must be a positive number of env steps, got {self.budget!r}")
         self.log_folder = Path(self.log_folder)
         self.name = self.study_name or f"ablate-{self.study}-{self.env_id}-{self.budget}"
+        #: None for the packaged ``ppo.yml``, else the first 12 hex digits of the SHA-256 of the base entry
+        self.base_id: str | None = None
+        if self.conf_file is not None:
+            entry = json.dumps(self.base_entry(), sort_keys=True, default=str)
+            self.base_id = hashlib.sha256(entry.encode()).hexdigest()[:12]
+
+    def base_entry(self) -> dict[str, Any]:
+        """The env's entry in the base config file (:attr:`conf_file`, else the packaged ``ppo.yml``)."""
+        from sb3_trmrl.training import CONFIG_DIR, METHODS, load_hyperparams
+
+        return load_hyperparams(self.conf_file or CONFIG_DIR / METHODS["trmrl"][1], self.env_id)
+
+    def base_label(self) -> str:
+        """The base config as messages name it."""
+        return "the packaged ppo.yml" if self.base_id is None else f"{self.conf_file} (base {self.base_id})"
 
     @property
     def labels(self) -> list[str]:
@@ -151,6 +172,8 @@ class AblationStudy:
     def open(self) -> optuna.Study:
         """The Optuna study (created on first use); a worker with another grid for the same name is refused."""
         grid = {"study": self.study, "env_id": self.env_id, "budget": self.budget, "labels": self.labels, "seeds": self.seeds}
+        if self.base_id is not None:  # grids on the packaged ppo.yml record no base (as before --conf-file existed)
+            grid["base"] = self.base_id
         study = optuna.create_study(
             study_name=self.name,
             storage=make_storage(self.storage, self.heartbeat_interval),
@@ -168,19 +191,30 @@ class AblationStudy:
         return study
 
 
-def check_budgets(grid: AblationStudy) -> None:
+def check_run_folders(grid: AblationStudy) -> None:
     """
-    Refuse a grid whose run folders hold runs of another budget (the folders' paths do not name the budget).
+    Refuse a grid whose run folders hold runs of another budget or another base config (the folders' paths name
+    neither).
 
     :param grid: the ablation grid
-    :raises ValueError: naming the folder, its budget and the grid's
+    :raises ValueError: naming the folder, what it holds and what the grid wants
     """
     for label in grid.labels:
         for seed in grid.seeds:
             folder = grid.run_folder(label, seed)
-            saved = read_run_config(folder).get("n_timesteps")
-            if saved is not None and int(saved) != grid.budget:
+            saved = read_run_config(folder)
+            if not saved:
+                continue
+            budget = saved.get("n_timesteps")
+            if budget is not None and int(budget) != grid.budget:
                 raise ValueError(
-                    f"{folder} holds a run of {int(saved)} env steps, not this grid's --budget {grid.budget}:"
+                    f"{folder} holds a run of {int(budget)} env steps, not this grid's --budget {grid.budget}:"
                     " give each budget its own --log-folder"
+                )
+            record = saved.get("ablation") or {}
+            if record.get("base") != grid.base_id:
+                held = f"{record.get('conf_file')} (base {record['base']})" if record.get("base") else "the packaged ppo.yml"
+                raise ValueError(
+                    f"{folder} holds a run of {held}, not of this grid's {grid.base_label()}:"
+                    " give each --conf-file its own --log-folder"
                 )

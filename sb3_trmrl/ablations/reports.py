@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import torch as th
 
-from sb3_trmrl.ablations.grid import STUDIES, AblationStudy, check_budgets
+from sb3_trmrl.ablations.grid import STUDIES, AblationStudy, check_run_folders
 from sb3_trmrl.run_folders import read_run_config
 
 __all__ = ["report"]
@@ -69,7 +69,7 @@ def report(
     from sb3_trmrl.evaluation import MetaEvalResult
     from sb3_trmrl.plots import read_progress
 
-    check_budgets(grid)
+    check_run_folders(grid)
     output = Path(output)
     metaworld = "ML1" in grid.env_id or "ML45" in grid.env_id
     key = "rollout/success_rate" if metaworld else "rollout/ep_rew_mean"

@@ -8,7 +8,7 @@ import time
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from sb3_trmrl.ablations.grid import AblationStudy, check_budgets
+from sb3_trmrl.ablations.grid import AblationStudy, check_run_folders
 from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy, same_finished_run
 from sb3_trmrl.studies import fail_stale_trials, record_worker, retry_callback
 
@@ -36,7 +36,7 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
     from sb3_trmrl.checkpoints import find_checkpoints
     from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalResult, evaluate_meta
     from sb3_trmrl.run_folders import RunFolderLock
-    from sb3_trmrl.training import CONFIG_DIR, METHODS, Run, evaluate_string, load_hyperparams, train
+    from sb3_trmrl.training import METHODS, Run, evaluate_string, train
 
     label = trial.suggest_categorical("variant", grid.labels)
     seed = trial.suggest_categorical("seed", grid.seeds)
@@ -50,8 +50,9 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
         lock = RunFolderLock(folder)
         if not lock.try_acquire():  # another worker took the same point at the same moment: it finishes it
             raise optuna.TrialPruned(f"{folder} is in use by a live process ({lock.holder()})")
-        record = {"ablation": {"study": grid.study, "variant": label, **variant.params()}}
-        entry = load_hyperparams(CONFIG_DIR / METHODS["trmrl"][1], grid.env_id)
+        base = {"base": grid.base_id, "conf_file": grid.conf_file} if grid.base_id is not None else {}
+        record = {"ablation": {"study": grid.study, "variant": label, **variant.params(), **base}}
+        entry = grid.base_entry()
         overrides = {
             "policy_kwargs": {**(evaluate_string(entry.get("policy_kwargs")) or {}), **variant.policy_kwargs},
             "env_kwargs": {**(entry.get("env_kwargs") or {}), **variant.env_kwargs},
@@ -74,6 +75,7 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
             print(f"{name}: training from step {checkpoints[0].steps if checkpoints else 0} of {grid.budget}", flush=True)
             train(
                 grid.env_id,
+                conf_file=grid.conf_file,
                 seed=seed,
                 n_timesteps=grid.budget,
                 log_folder=log_folder,
@@ -112,7 +114,7 @@ def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None
     :param max_points: stop after this many points (None: until the grid is done)
     :return: the number of points this call ran
     """
-    check_budgets(grid)
+    check_run_folders(grid)
     study = grid.open()
     done = 0
     while max_points is None or done < max_points:

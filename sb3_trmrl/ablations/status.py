@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import socket
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -48,12 +49,15 @@ def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
     from sb3_trmrl.evaluation import MetaEvalResult
     from sb3_trmrl.plots import read_progress
 
+    missing = ValueError(
+        f"No study {grid.name!r} in {grid.storage!r}: no worker has started this grid (same study, env and --budget)"
+    )
+    if "://" not in grid.storage and not Path(grid.storage).exists():  # a journal file: opening it would create it
+        raise missing
     try:
         study = optuna.load_study(study_name=grid.name, storage=make_storage(grid.storage, grid.heartbeat_interval))
     except KeyError:
-        raise ValueError(
-            f"No study {grid.name!r} in {grid.storage!r}: no worker has started this grid (same study, env and --budget)"
-        ) from None
+        raise missing from None
     trials: dict[tuple[str, int], list[FrozenTrial]] = {}
     for trial in study.get_trials(deepcopy=False):
         if "variant" in trial.params and "seed" in trial.params:
