@@ -29,6 +29,7 @@ __all__ = [
     "save_with_side_legend",
     "set_env_steps_axis",
     "task_scalar",
+    "training_seconds",
 ]
 
 
@@ -111,6 +112,24 @@ def read_progress(folder: str | os.PathLike, key: str = "rollout/ep_rew_mean") -
                     points[int(float(row["time/total_timesteps"]))] = float(row[key])
     steps = np.array(sorted(points))
     return steps, np.array([points[s] for s in steps])
+
+
+def training_seconds(folder: str | os.PathLike) -> float | None:
+    """
+    The wall seconds a run trained: over its ``progress*.csv`` segments (one per start or resume), the sum of each
+    segment's last ``time/time_elapsed``, steps redone after a kill included; None for a run that logged none.
+
+    :param folder: a run folder
+    """
+    import csv
+
+    total, found = 0.0, False
+    for path in glob.glob(str(Path(folder) / "progress*.csv")):
+        with open(path) as file:
+            elapsed = [float(row["time/time_elapsed"]) for row in csv.DictReader(file) if row.get("time/time_elapsed")]
+        if elapsed:
+            total, found = total + max(elapsed), True
+    return round(total, 1) if found else None
 
 
 def meta_eval_title(runs: Sequence[str | os.PathLike]) -> str:

@@ -62,6 +62,7 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
         assert variant["steps"][-1] == 1280
         assert variant["summary"]["final"] == {"mean": variant["final"][0], "interval": None}  # one seed: no interval
         assert len(variant["end_of_training"]) == 1
+        assert len(variant["train_seconds"]) == 1 and variant["train_seconds"][0] > 0
     assert report["separated"] == {"final": [], "end_of_training": []}
     assert (tmp_path / "r.png").stat().st_size > 10_000
     # each point is an ordinary run folder

@@ -67,7 +67,7 @@ def report(
     :return: the report
     """
     from sb3_trmrl.evaluation import MetaEvalResult
-    from sb3_trmrl.plots import read_progress
+    from sb3_trmrl.plots import read_progress, training_seconds
 
     check_run_folders(grid)
     output = Path(output)
@@ -75,6 +75,7 @@ def report(
     key = "rollout/success_rate" if metaworld else "rollout/ep_rew_mean"
     finished: dict[str, list[tuple[int, tuple[np.ndarray, np.ndarray], float]]] = {}
     copies: dict[str, dict[int, str]] = {}
+    seconds: dict[str, list[float | None]] = {}
     for variant in grid.variants:
         for seed in grid.seeds:
             folder = grid.run_folder(variant.label, seed)
@@ -85,6 +86,7 @@ def report(
                 continue
             final = MetaEvalResult.from_dict(json.loads((folder / "meta_test.json").read_text()))
             finished.setdefault(variant.label, []).append((seed, curve, round(final.score(), 6)))
+            seconds.setdefault(variant.label, []).append(training_seconds(folder))
             source = read_run_config(folder).get("same_run_as")
             if source:
                 copies.setdefault(variant.label, {})[seed] = source
@@ -108,6 +110,7 @@ def report(
                 "end_of_training": ends,
                 "summary": {"final": _mean_and_interval(finals), "end_of_training": _mean_and_interval(ends)},
                 "same_run_as": copies.get(variant.label, {}),
+                "train_seconds": seconds.get(variant.label, []),
             }
         )
     result = {
@@ -118,7 +121,8 @@ def report(
             f"meta-training {'success rate' if metaworld else 'return per trial'} on training tasks ({key}, mean over the"
             " last 100 trials); final: held-out meta-test of the final model, 20 tasks x 6 episodes, mean over episodes;"
             " end_of_training: the curve's mean over the last 10 % of the budget; summary: mean over seeds and its 95 %"
-            " bootstrap interval; separated: pairs [a, b] whose intervals do not overlap, a above b"
+            " bootstrap interval; separated: pairs [a, b] whose intervals do not overlap, a above b; train_seconds:"
+            " wall seconds of training per seed, summed over resumed segments (a copy's are its source's)"
         ),
         "variants": variants,
         "separated": {quantity: _separated(variants, quantity) for quantity in ("final", "end_of_training")},
