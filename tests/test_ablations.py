@@ -75,6 +75,14 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
     assert lines[1].split()[:5] == ["1", "0", "complete", "1.28k", "/"] and lines[-1].startswith("2 of 2 points complete")
     # the grid is done: another call trains nothing
     assert run_points(_grid(tmp_path, ["1", "2"], [0], 1280)) == 0
+    # another grid under its own name reads the finished points from their folders instead of retraining them
+    with pytest.raises(ValueError, match=r"holds another grid.*Give this grid its own --study-name"):
+        _grid(tmp_path, ["2"], [0], 1280).open()
+    trained = folder / "model.zip"
+    before = trained.stat().st_mtime_ns
+    other = _grid(tmp_path, ["2"], [0], 1280)
+    other.name = "other"
+    assert run_points(other) == 1 and trained.stat().st_mtime_ns == before
     # the folders do not name the budget: another budget in the same log folder is refused, not mixed in
     with pytest.raises(ValueError, match=r"holds a run of 1280 env steps, not this grid's --budget 2560"):
         run_points(_grid(tmp_path, ["1", "2"], [0], 2560))

@@ -186,7 +186,8 @@ class AblationStudy:
             study.set_user_attr("grid", grid)
         elif saved != grid:
             raise ValueError(
-                f"The study {self.name!r} in {self.storage!r} holds another grid: {saved!r}; this call's: {grid!r}"
+                f"The study {self.name!r} in {self.storage!r} holds another grid: {saved!r}; this call's: {grid!r}."
+                " Give this grid its own --study-name: its finished points are read from their run folders, not retrained"
             )
         return study
 
