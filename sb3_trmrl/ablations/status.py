@@ -112,7 +112,7 @@ def print_status(grid: AblationStudy) -> None:
     hours = "" if seconds is None or not left else f", about {seconds / 3600:.1f} h of one worker at the logged speeds"
     untimed = sorted({row["variant"] for row in rows} - {row["variant"] for row in rows if row["fps"]}, key=grid.labels.index)
     if hours and untimed:
-        hours += f" (variants {', '.join(untimed)} at the others' mean speed)"
+        hours += f" (variant{'s' * (len(untimed) > 1)} {', '.join(untimed)} at the others' mean speed)"
     done = sum(row["state"] == "complete" for row in rows)
     print(f"{done} of {len(rows)} points complete; {format_env_steps(left)} env steps left{hours}")
 
