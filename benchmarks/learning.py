@@ -65,7 +65,7 @@ from sb3_trmrl.evaluation import (
 )
 from sb3_trmrl.metaworld_evaluation import evaluate_metaworld
 from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
-from sb3_trmrl.run_folders import read_run_config
+from sb3_trmrl.run_folders import CONFIG_FILE, read_run_config
 from sb3_trmrl.training import CONFIG_DIR, METHODS, Run, load_hyperparams, train
 
 #: the default run folder (``--runs-folder``)
@@ -83,7 +83,7 @@ def _finished(folder: Path, budget: int) -> bool:
     :raises SystemExit: if the final model was trained for another budget (a larger one, or one being extended),
         whose numbers would be reported under the wrong budget
     """
-    model, config = folder / "model.zip", folder / "config.yml"
+    model, config = folder / "model.zip", folder / CONFIG_FILE
     if not model.exists() or not config.exists():
         return False
     steps = _model_steps(model)

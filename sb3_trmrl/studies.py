@@ -33,6 +33,7 @@ __all__ = [
     "rdb_url",
     "record_worker",
     "retry_callback",
+    "storage_file_missing",
     "trial_summary",
 ]
 
@@ -136,6 +137,24 @@ def rdb_url(url: str) -> str:
             continue
         return f"postgresql+{dialect}://{rest}"
     raise ValueError(f"{url!r} needs a PostgreSQL driver: pip install 'sb3_trmrl[zoo]' (psycopg2-binary)")
+
+
+def storage_file_missing(storage: str | os.PathLike) -> bool:
+    """
+    Whether ``storage`` names a file that does not exist (a journal ``.log`` file, a ``sqlite:///`` database), which
+    :func:`make_storage` would create: a reader that only looks at studies checks this first.
+
+    >>> storage_file_missing("no/such/study.log"), storage_file_missing("postgresql://user@host/db")
+    (True, False)
+
+    :param storage: the path or URL
+    """
+    text = str(storage)
+    if text.endswith(".log"):
+        return not Path(text).exists()
+    if text.startswith("sqlite:///"):
+        return not Path(text[len("sqlite:///") :]).exists()
+    return False
 
 
 def make_storage(storage: str | os.PathLike, heartbeat_interval: int = DEFAULT_HEARTBEAT_INTERVAL) -> BaseStorage:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sb3_trmrl.ablations.grid import STUDIES, AblationStudy, study_variants
+from sb3_trmrl.ablations.grid import STUDIES, AblationStudy, base_entry, study_variants
 from sb3_trmrl.ablations.reports import report
 from sb3_trmrl.ablations.runner import run_points
 from sb3_trmrl.ablations.status import print_status
@@ -88,10 +88,14 @@ def main(argv: list[str] | None = None) -> None:
     if len(set(labels)) != len(labels):
         parser.error(f"--reference gives a label twice: {labels!r}")
     check_env_id(args.env_id)
+    from sb3_trmrl.policies import PRESETS
+
+    base = evaluate_string(base_entry(args.env_id, args.conf_file).get("policy_kwargs")) or {}
+    d_model = base.get("d_model") or PRESETS[base.get("preset", "paper_mujoco")]["d_model"]
     grid = AblationStudy(
         args.study,
         args.env_id,
-        study_variants(args.study, args.values.split(",") if args.values else None),
+        study_variants(args.study, args.values.split(",") if args.values else None, d_model),
         args.seeds,
         args.budget,
         args.storage or str(Path(args.log_folder) / "ablations.log"),
@@ -101,11 +105,6 @@ def main(argv: list[str] | None = None) -> None:
         args.study_name,
         args.conf_file,
     )
-    from sb3_trmrl.policies import PRESETS
-
-    base = evaluate_string(grid.base_entry().get("policy_kwargs")) or {}
-    d_model = base.get("d_model") or PRESETS[base.get("preset", "paper_mujoco")]["d_model"]
-    grid.variants = study_variants(args.study, args.values.split(",") if args.values else None, d_model)
     if args.status:
         print_status(grid)
         return

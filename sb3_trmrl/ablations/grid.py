@@ -10,12 +10,13 @@ from pathlib import Path
 from typing import Any
 
 import optuna
+from optuna.trial import FrozenTrial
 
 from sb3_trmrl.run_folders import read_run_config
 from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, make_storage
 from sb3_trmrl.utils import check_choice
 
-__all__ = ["STUDIES", "AblationStudy", "Variant", "check_run_folders", "study_variants"]
+__all__ = ["STUDIES", "AblationStudy", "Variant", "check_run_folders", "point_trials", "study_variants"]
 
 #: study -> (the paper's values, what they set)
 STUDIES: dict[str, tuple[tuple[str, ...], str]] = {
@@ -103,6 +104,23 @@ def study_variants(study: str, values: Sequence[str] | None = None, d_model: int
     return [Variant(str(n), policy_kwargs={"n_heads": n}) for n in numbers]
 
 
+def base_entry(env_id: str, conf_file: str | None = None) -> dict[str, Any]:
+    """
+    The entry of ``env_id`` in an ablation's base config file.
+
+    :param env_id: the env id
+    :param conf_file: an RL-Zoo yaml (default: the packaged ``ppo.yml``)
+    """
+    from sb3_trmrl.training import CONFIG_DIR, METHODS, load_hyperparams
+
+    return load_hyperparams(conf_file or CONFIG_DIR / METHODS["trmrl"][1], env_id)
+
+
+def _base_label(conf_file: str | None, base_id: str | None) -> str:
+    """A base config as messages name it."""
+    return "the packaged ppo.yml" if base_id is None else f"{conf_file} (base {base_id})"
+
+
 @dataclass
 class AblationStudy:
     """
@@ -149,14 +167,12 @@ class AblationStudy:
             self.base_id = hashlib.sha256(entry.encode()).hexdigest()[:12]
 
     def base_entry(self) -> dict[str, Any]:
-        """The env's entry in the base config file (:attr:`conf_file`, else the packaged ``ppo.yml``)."""
-        from sb3_trmrl.training import CONFIG_DIR, METHODS, load_hyperparams
-
-        return load_hyperparams(self.conf_file or CONFIG_DIR / METHODS["trmrl"][1], self.env_id)
+        """The env's entry in the base config file (:func:`base_entry` of :attr:`conf_file`)."""
+        return base_entry(self.env_id, self.conf_file)
 
     def base_label(self) -> str:
         """The base config as messages name it."""
-        return "the packaged ppo.yml" if self.base_id is None else f"{self.conf_file} (base {self.base_id})"
+        return _base_label(self.conf_file, self.base_id)
 
     @property
     def labels(self) -> list[str]:
@@ -192,6 +208,19 @@ class AblationStudy:
         return study
 
 
+def point_trials(study: optuna.Study) -> dict[tuple[str, int], list[FrozenTrial]]:
+    """
+    A grid study's trials by (variant, seed) point, oldest first.
+
+    :param study: the Optuna study of an ablation grid (:meth:`AblationStudy.open`)
+    """
+    trials: dict[tuple[str, int], list[FrozenTrial]] = {}
+    for trial in study.get_trials(deepcopy=False):
+        if "variant" in trial.params and "seed" in trial.params:
+            trials.setdefault((trial.params["variant"], trial.params["seed"]), []).append(trial)
+    return trials
+
+
 def check_run_folders(grid: AblationStudy) -> None:
     """
     Refuse a grid whose run folders hold runs of another budget or another base config (the folders' paths name
@@ -214,7 +243,7 @@ def check_run_folders(grid: AblationStudy) -> None:
                 )
             record = saved.get("ablation") or {}
             if record.get("base") != grid.base_id:
-                held = f"{record.get('conf_file')} (base {record['base']})" if record.get("base") else "the packaged ppo.yml"
+                held = _base_label(record.get("conf_file"), record.get("base"))
                 raise ValueError(
                     f"{folder} holds a run of {held}, not of this grid's {grid.base_label()}:"
                     " give each --conf-file its own --log-folder"

@@ -8,7 +8,7 @@ import time
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from sb3_trmrl.ablations.grid import AblationStudy, check_run_folders
+from sb3_trmrl.ablations.grid import AblationStudy, check_run_folders, point_trials
 from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy, same_finished_run
 from sb3_trmrl.studies import fail_stale_trials, record_worker, retry_callback
 
@@ -16,11 +16,7 @@ __all__ = ["run_points"]
 
 
 def _point_states(study: optuna.Study) -> dict[tuple[str, int], list[TrialState]]:
-    states: dict[tuple[str, int], list[TrialState]] = {}
-    for trial in study.get_trials(deepcopy=False):
-        if "variant" in trial.params and "seed" in trial.params:
-            states.setdefault((trial.params["variant"], trial.params["seed"]), []).append(trial.state)
-    return states
+    return {point: [trial.state for trial in trials] for point, trials in point_trials(study).items()}
 
 
 def _untried_points(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, int]]:

@@ -5,15 +5,14 @@ from __future__ import annotations
 import json
 import os
 import socket
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from sb3_trmrl.ablations.grid import AblationStudy
-from sb3_trmrl.studies import make_storage
+from sb3_trmrl.ablations.grid import AblationStudy, point_trials
+from sb3_trmrl.studies import make_storage, storage_file_missing
 
 __all__ = ["point_status", "print_status", "seconds_left"]
 
@@ -52,16 +51,13 @@ def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
     missing = ValueError(
         f"No study {grid.name!r} in {grid.storage!r}: no worker has started this grid (same study, env and --budget)"
     )
-    if "://" not in grid.storage and not Path(grid.storage).exists():  # a journal file: opening it would create it
+    if storage_file_missing(grid.storage):  # opening it would create it
         raise missing
     try:
         study = optuna.load_study(study_name=grid.name, storage=make_storage(grid.storage, grid.heartbeat_interval))
     except KeyError:
         raise missing from None
-    trials: dict[tuple[str, int], list[FrozenTrial]] = {}
-    for trial in study.get_trials(deepcopy=False):
-        if "variant" in trial.params and "seed" in trial.params:
-            trials.setdefault((trial.params["variant"], trial.params["seed"]), []).append(trial)
+    trials = point_trials(study)
     names = {TrialState.COMPLETE: "complete", TrialState.RUNNING: "running", TrialState.WAITING: "queued"}
     rows = []
     for label in grid.labels:
