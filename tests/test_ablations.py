@@ -62,7 +62,7 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
         assert variant["steps"][-1] == 1280
         assert variant["summary"]["final"] == {"mean": variant["final"][0], "interval": None}  # one seed: no interval
         assert len(variant["end_of_training"]) == 1
-        assert len(variant["train_seconds"]) == 1 and variant["train_seconds"][0] > 0
+        assert len(variant["train_seconds"]) == 1 and variant["train_seconds"][0] >= 0  # SB3 logs whole seconds
     assert report["separated"] == {"final": [], "end_of_training": []}
     assert (tmp_path / "r.png").stat().st_size > 10_000
     # each point is an ordinary run folder
@@ -76,13 +76,10 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
     # the grid is done: another call trains nothing
     assert run_points(_grid(tmp_path, ["1", "2"], [0], 1280)) == 0
     # another grid under its own name reads the finished points from their folders instead of retraining them
-    with pytest.raises(ValueError, match=r"holds another grid.*Give this grid its own --study-name"):
-        _grid(tmp_path, ["2"], [0], 1280).open()
     trained = folder / "model.zip"
     before = trained.stat().st_mtime_ns
-    other = _grid(tmp_path, ["2"], [0], 1280)
-    other.name = "other"
-    assert run_points(other) == 1 and trained.stat().st_mtime_ns == before
+    assert run_points(_grid(tmp_path, ["2"], [0], 1280, study_name="other")) == 1
+    assert trained.stat().st_mtime_ns == before
     # the folders do not name the budget: another budget in the same log folder is refused, not mixed in
     with pytest.raises(ValueError, match=r"holds a run of 1280 env steps, not this grid's --budget 2560"):
         run_points(_grid(tmp_path, ["1", "2"], [0], 2560))
@@ -155,9 +152,9 @@ def test_a_copy_cut_before_its_model_is_emptied(tmp_path):
     assert (folder / "config.yml").exists()
 
 
-def _grid(tmp_path, values, seeds, budget, heartbeat_interval=60) -> AblationStudy:
+def _grid(tmp_path, values, seeds, budget, heartbeat_interval=60, study_name=None) -> AblationStudy:
     variants, storage, logs = study_variants("heads", values), str(tmp_path / "s.log"), tmp_path / "logs" / "ablations"
-    return AblationStudy("heads", ENV_ID, variants, seeds, budget, storage, logs, 640, heartbeat_interval)
+    return AblationStudy("heads", ENV_ID, variants, seeds, budget, storage, logs, 640, heartbeat_interval, study_name)
 
 
 def test_a_killed_workers_point_resumes_from_its_checkpoint(tmp_path):
@@ -187,7 +184,7 @@ def test_a_killed_workers_point_resumes_from_its_checkpoint(tmp_path):
 
 def test_another_grid_under_the_same_name_is_refused(tmp_path):
     _grid(tmp_path, ["1"], [0], 640).open()
-    with pytest.raises(ValueError, match="holds another grid"):
+    with pytest.raises(ValueError, match=r"holds another grid.*Give this grid its own --study-name"):
         AblationStudy(
             "heads",
             ENV_ID,

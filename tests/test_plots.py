@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sb3_trmrl.plots import format_env_steps, meta_eval_curve, meta_eval_title, task_scalar
+from sb3_trmrl.plots import format_env_steps, meta_eval_curve, meta_eval_title, task_scalar, training_seconds
 
 
 def _run(folder: Path, *splits: str) -> Path:
@@ -60,3 +60,11 @@ def test_task_scalar_colours_by_what_varies() -> None:
     # ML45: rand_vec lengths differ between task classes, so no component is shared: the index colours
     ragged = [{"task": {"rand_vec": [0.1 * k] * (k + 1)}} for k in range(3)]
     assert task_scalar(ragged) == ("task index", [0.0, 1.0, 2.0])
+
+
+def test_training_seconds_sums_the_resumed_segments(tmp_path: Path) -> None:
+    assert training_seconds(tmp_path) is None  # nothing logged
+    header = "time/time_elapsed,time/total_timesteps\n"
+    (tmp_path / "progress_before_400.csv").write_text(header + "3,200\n7,400\n9,480\n")  # cut after 400: 9 s
+    (tmp_path / "progress.csv").write_text(header + "2,600\n5,800\n")
+    assert training_seconds(tmp_path) == 14.0
