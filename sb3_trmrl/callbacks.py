@@ -12,6 +12,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+from stable_baselines3.common.utils import safe_mean
 from stable_baselines3.common.vec_env import unwrap_vec_normalize
 
 from sb3_trmrl.checkpoints import save_model_atomically, save_normalization_atomically
@@ -25,7 +26,7 @@ from sb3_trmrl.evaluation import (
 )
 from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int
 
-__all__ = ["CheckpointAfterUpdateCallback", "MetaEvalCallback", "check_max_time"]
+__all__ = ["CheckpointAfterUpdateCallback", "MetaEvalCallback", "ProgressLineCallback", "check_max_time"]
 
 
 def check_max_time(max_time_s: float) -> float:
@@ -119,6 +120,59 @@ class CheckpointAfterUpdateCallback(CheckpointCallback):
         # off the schedule too, so that a resume to a larger budget goes on from here, not from the last multiple
         if self.stopped_at is None and self.model.num_timesteps > self._saved_steps:
             self._save()
+
+
+class ProgressLineCallback(BaseCallback):
+    """
+    One line of progress every ``every`` env steps, after the policy update at or past each multiple, and at the end
+    of training: a progress display for logs (a batch job's, ``nohup``'s) where a progress bar is unreadable::
+
+        ablate window TrMRL-HalfCheetahVel-v0: 50, seed 0: 500000 of 1000000 env steps (50 %), 275 steps/s,
+        rollout/ep_rew_mean -160.3
+
+    (one line). The speed is this ``learn`` call's; ``rollout/ep_rew_mean`` is SB3's mean training-episode return
+    (a trial's, for a ``TrMRL-*`` id), left out before the first episode ends.
+
+    :param every: env steps between lines (counted from the model's step 0, so a resumed run keeps its schedule)
+    :param total: the run's budget in env steps, for the percentage
+    :param prefix: the start of each line (e.g. the run's name and ``": "``)
+    """
+
+    def __init__(self, every: int, total: int, prefix: str = "") -> None:
+        super().__init__(verbose=0)
+        self.every, self.total = check_positive_int("every", every), check_positive_int("total", total)
+        self.prefix = prefix
+        self._start, self._start_steps, self._printed, self._first_rollout = 0.0, 0, 0, True
+
+    def _on_training_start(self) -> None:
+        self._start, self._start_steps = time.monotonic(), self.model.num_timesteps
+        self._printed, self._first_rollout = self.model.num_timesteps, True
+
+    def line(self) -> str:
+        """The progress line for now."""
+        steps = self.model.num_timesteps
+        seconds = time.monotonic() - self._start
+        rate = f", {(steps - self._start_steps) / seconds:.0f} steps/s" if seconds > 0 else ""
+        returns = [info["r"] for info in self.model.ep_info_buffer or []]
+        score = f", rollout/ep_rew_mean {safe_mean(returns):.4g}" if returns else ""
+        return f"{self.prefix}{steps} of {self.total} env steps ({100 * steps / self.total:.0f} %){rate}{score}"
+
+    def _print(self) -> None:
+        print(self.line(), flush=True)
+        self._printed = self.model.num_timesteps
+
+    def _on_rollout_start(self) -> None:
+        if self._first_rollout:  # before the first rollout of this learn call: no update yet
+            self._first_rollout = False
+        elif self.model.num_timesteps // self.every > self._printed // self.every:
+            self._print()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.model.num_timesteps > self._printed:
+            self._print()
 
 
 class MetaEvalCallback(BaseCallback):

@@ -511,6 +511,7 @@ def train(
     meta_eval_split: str = "test",
     max_time_s: float | None = None,
     extra_config: dict[str, Any] | None = None,
+    callback: BaseCallback | list[BaseCallback] | None = None,
 ) -> tuple[BaseAlgorithm, Run]:
     """
     Train ``method`` on ``env_id`` from a zoo config, with crash-safe checkpoints (model + VecNormalize),
@@ -543,6 +544,8 @@ def train(
         with a checkpoint there (:class:`CheckpointAfterUpdateCallback`) and without the final ``model.zip``:
         ``resume=True`` goes on from that checkpoint (None: no limit)
     :param extra_config: more entries for ``config.yml`` (e.g. the study trial the hyper-parameters come from)
+    :param callback: more callbacks for ``learn``, as SB3's ``callback`` argument; they run after the run's own
+        (checkpoints, meta-evaluation)
     :return: the trained model and its run (the model as stopped, if ``max_time_s`` stopped it)
     :raises ValueError: on a bad argument or config, before anything is written
     :raises BlockingIOError: when ``resume`` finds the run folder in use by a live process
@@ -566,6 +569,7 @@ def train(
             "split": meta_eval_split,
         }
         checkpoints, callbacks = _make_callbacks(start, model.n_envs, save_freq, max_time_s, meta_eval, verbose)
+        callbacks += callback if isinstance(callback, list) else [] if callback is None else [callback]
         model.learn(
             _steps_to_learn(model, start.total),
             callback=CallbackList(callbacks),

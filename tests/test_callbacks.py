@@ -1,15 +1,17 @@
-"""The training callbacks: the meta-evaluation during training (log, best model, resume, ties)."""
+"""The training callbacks: the meta-evaluation during training (log, best model, resume, ties), the progress lines."""
 
 from __future__ import annotations
 
 import json
 
+import numpy as np
+import pytest
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_trmrl.callbacks import MetaEvalCallback
+from sb3_trmrl.callbacks import MetaEvalCallback, ProgressLineCallback
 from sb3_trmrl.evaluation import MetaEvalResult, meta_eval_rank
 
 ENV_ID = "TrMRL-PointGoal-v0"
@@ -73,3 +75,23 @@ def test_callback_breaks_success_ties_by_return(small_model, tmp_path, monkeypat
         callback.evaluate()
     assert saved == [0, 1] and callback.best_rank == (0.5, 20.0) and callback.best_score == 0.5
     assert MetaEvalCallback(ENV_ID, log_path=str(tmp_path / "log.jsonl")).best_rank == (0.5, 20.0)
+
+
+def test_progress_lines_follow_the_updates_and_keep_their_schedule_across_a_resume(capsys, small_policy):
+    venv = make_vec_env(ENV_ID, n_envs=2, seed=0)
+    model = PPO("TrMRLPolicy", venv, n_steps=40, batch_size=40, n_epochs=1, policy_kwargs=small_policy)
+    model.learn(400, callback=ProgressLineCallback(every=100, total=800, prefix="run: "))
+    lines = capsys.readouterr().out.splitlines()
+    # an update every 80 steps: the first at or past each multiple of 100, and the end of training
+    assert [line.split(" of ")[0] for line in lines] == ["run: 160", "run: 240", "run: 320", "run: 400"]
+    assert lines[-1].startswith("run: 400 of 800 env steps (50 %), ") and " steps/s, " in lines[-1]
+    mean_return = np.mean([info["r"] for info in model.ep_info_buffer])  # PointGoal's trials end within 160 steps
+    assert all("rollout/ep_rew_mean" in line for line in lines) and lines[-1].endswith(f"ep_rew_mean {mean_return:.4g}")
+    # a second learn call goes on from step 400, as a resumed run does: 480 is still in the fourth 100 steps
+    model.learn(240, callback=ProgressLineCallback(every=100, total=800), reset_num_timesteps=False)
+    assert [line.split(" of ")[0] for line in capsys.readouterr().out.splitlines()] == ["560", "640"]
+
+
+def test_progress_lines_refuse_a_bad_interval():
+    with pytest.raises(ValueError, match="every must be"):
+        ProgressLineCallback(every=0, total=10)

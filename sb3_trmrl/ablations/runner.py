@@ -29,6 +29,7 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
     One point: train (or resume) its run, meta-test its final model under the paper's protocol; the trial's value.
     A point that trains what a finished point of another study trained is a copy of that run.
     """
+    from sb3_trmrl.callbacks import ProgressLineCallback
     from sb3_trmrl.checkpoints import find_checkpoints
     from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalResult, evaluate_meta
     from sb3_trmrl.run_folders import RunFolderLock
@@ -82,6 +83,7 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
                 verbose=0,
                 overrides=overrides if not checkpoints else None,
                 extra_config=record,
+                callback=ProgressLineCallback(grid.save_freq, grid.budget, prefix=f"{name}: "),
             )
     result_path = folder / "meta_test.json"
     if not result_path.exists():
