@@ -343,6 +343,15 @@ def _free_segment_path(folder: Path, done_steps: int) -> Path:
     return path
 
 
+def _extra_callbacks(callback: BaseCallback | list[BaseCallback] | None) -> list[BaseCallback]:
+    """``train``'s ``callback`` as a list, checked: ``learn`` would fail on another object only once it has started."""
+    callbacks = callback if isinstance(callback, list) else [] if callback is None else [callback]
+    for item in callbacks:
+        if not isinstance(item, BaseCallback):
+            raise TypeError(f"callback must be a BaseCallback or a list of them, got {item!r}")
+    return callbacks
+
+
 def _check_positive(name: str, value: int | None) -> None:
     if value is not None and not (isinstance(value, int) and value > 0):
         raise ValueError(f"{name} must be a positive number of env steps, got {value!r}")
@@ -548,6 +557,7 @@ def train(
         (checkpoints, meta-evaluation)
     :return: the trained model and its run (the model as stopped, if ``max_time_s`` stopped it)
     :raises ValueError: on a bad argument or config, before anything is written
+    :raises TypeError: on a ``callback`` that is not a ``BaseCallback`` (or a list of them), before anything is written
     :raises BlockingIOError: when ``resume`` finds the run folder in use by a live process
     """
     check_env_id(env_id)
@@ -555,6 +565,7 @@ def train(
     check_choice("meta_eval_split", meta_eval_split, ("train", "test"))
     _check_positive("n_timesteps", n_timesteps)
     _check_positive("save_freq", save_freq)
+    extra_callbacks = _extra_callbacks(callback)
     if max_time_s is not None:  # before anything is built or written: a bad limit must not cost a run folder
         check_max_time(max_time_s)
     start = _start_run(env_id, method, conf_file, seed, n_timesteps, log_folder, resume, overrides or {})
@@ -569,7 +580,7 @@ def train(
             "split": meta_eval_split,
         }
         checkpoints, callbacks = _make_callbacks(start, model.n_envs, save_freq, max_time_s, meta_eval, verbose)
-        callbacks += callback if isinstance(callback, list) else [] if callback is None else [callback]
+        callbacks += extra_callbacks
         model.learn(
             _steps_to_learn(model, start.total),
             callback=CallbackList(callbacks),

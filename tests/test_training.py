@@ -204,6 +204,12 @@ def test_bad_time_limit(tmp_path, max_time_s):
         CheckpointAfterUpdateCallback(0, tmp_path / "checkpoints")
 
 
+def test_a_callback_that_is_not_one_is_refused_before_anything_is_written(tmp_path):
+    with pytest.raises(TypeError, match="callback must be a BaseCallback or a list of them, got <built-in function print>"):
+        train(ENV_ID, n_timesteps=80, log_folder=tmp_path, progress_bar=False, verbose=0, callback=[print])
+    assert not any(tmp_path.iterdir())
+
+
 def test_resuming_twice_from_one_checkpoint_keeps_every_log_segment(tmp_path):
     train(ENV_ID, n_timesteps=160, log_folder=tmp_path, save_freq=80, progress_bar=False, verbose=0, overrides=TINY)
     _, run = train(ENV_ID, n_timesteps=320, log_folder=tmp_path, save_freq=80, resume=True, progress_bar=False, verbose=0)
