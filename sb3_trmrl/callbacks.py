@@ -1,5 +1,5 @@
-"""Training callbacks of sb3_trmrl runs, as SB3's ``common/callbacks.py``: checkpoints after each policy update and
-the periodic meta-evaluation."""
+"""Training callbacks of sb3_trmrl runs, as SB3's ``common/callbacks.py``: checkpoints after each policy update, the
+periodic meta-evaluation and progress lines for logs."""
 
 from __future__ import annotations
 
@@ -124,14 +124,16 @@ class CheckpointAfterUpdateCallback(CheckpointCallback):
 
 class ProgressLineCallback(BaseCallback):
     """
-    One line of progress every ``every`` env steps, after the policy update at or past each multiple, and at the end
-    of training: a progress display for logs (a batch job's, ``nohup``'s) where a progress bar is unreadable::
+    One line of progress at the first policy update at or past every ``every`` env steps, and at the end of training:
+    a progress display for logs (a batch job's, ``nohup``'s) where a progress bar is unreadable::
 
-        ablate window TrMRL-HalfCheetahVel-v0: 50, seed 0: 500000 of 1000000 env steps (50 %), 275 steps/s,
+        ablate window TrMRL-HalfCheetahVel-v0: 50, seed 0: 504000 of 1000000 env steps (50 %), 275 steps/s,
         rollout/ep_rew_mean -160.3
 
-    (one line). The speed is this ``learn`` call's; ``rollout/ep_rew_mean`` is SB3's mean training-episode return
-    (a trial's, for a ``TrMRL-*`` id), left out before the first episode ends.
+    (one line). Each line counts the steps the policy was updated on: a rollout that an early stop cut (a time limit,
+    :class:`CheckpointAfterUpdateCallback`) is not counted, as a resume does not count it. The speed is this
+    ``learn`` call's; ``rollout/ep_rew_mean`` is SB3's mean training-episode return (a trial's, for a ``TrMRL-*``
+    id), left out before the first episode ends.
 
     :param every: env steps between lines (counted from the model's step 0, so a resumed run keeps its schedule)
     :param total: the run's budget in env steps, for the percentage
@@ -142,37 +144,40 @@ class ProgressLineCallback(BaseCallback):
         super().__init__(verbose=0)
         self.every, self.total = check_positive_int("every", every), check_positive_int("total", total)
         self.prefix = prefix
-        self._start, self._start_steps, self._printed, self._first_rollout = 0.0, 0, 0, True
+        self._start, self._start_steps, self._printed, self._collected = 0.0, 0, 0, 0
 
     def _on_training_start(self) -> None:
-        self._start, self._start_steps = time.monotonic(), self.model.num_timesteps
-        self._printed, self._first_rollout = self.model.num_timesteps, True
+        self._start = time.monotonic()
+        self._start_steps = self._printed = self._collected = self.model.num_timesteps
 
-    def line(self) -> str:
-        """The progress line for now."""
-        steps = self.model.num_timesteps
+    def line(self, steps: int) -> str:
+        """
+        :param steps: the env steps done
+        :return: the progress line for them, now
+        """
         seconds = time.monotonic() - self._start
         rate = f", {(steps - self._start_steps) / seconds:.0f} steps/s" if seconds > 0 else ""
         returns = [info["r"] for info in self.model.ep_info_buffer or []]
-        score = f", rollout/ep_rew_mean {safe_mean(returns):.4g}" if returns else ""
+        score = f", rollout/ep_rew_mean {safe_mean(returns):.1f}" if returns else ""
         return f"{self.prefix}{steps} of {self.total} env steps ({100 * steps / self.total:.0f} %){rate}{score}"
 
-    def _print(self) -> None:
-        print(self.line(), flush=True)
-        self._printed = self.model.num_timesteps
+    def _print(self, steps: int) -> None:
+        print(self.line(steps), flush=True)
+        self._printed = steps
 
-    def _on_rollout_start(self) -> None:
-        if self._first_rollout:  # before the first rollout of this learn call: no update yet
-            self._first_rollout = False
-        elif self.model.num_timesteps // self.every > self._printed // self.every:
-            self._print()
+    def _on_rollout_start(self) -> None:  # after an update (or before the first rollout, at the steps printed)
+        if self.model.num_timesteps // self.every > self._printed // self.every:
+            self._print(self.model.num_timesteps)
+
+    def _on_rollout_end(self) -> None:  # a complete rollout: the policy is updated on it next
+        self._collected = self.model.num_timesteps
 
     def _on_step(self) -> bool:
         return True
 
     def _on_training_end(self) -> None:
-        if self.model.num_timesteps > self._printed:
-            self._print()
+        if self._collected > self._printed:
+            self._print(self._collected)
 
 
 class MetaEvalCallback(BaseCallback):

@@ -11,7 +11,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_trmrl.callbacks import MetaEvalCallback, ProgressLineCallback
+from sb3_trmrl.callbacks import CheckpointAfterUpdateCallback, MetaEvalCallback, ProgressLineCallback
 from sb3_trmrl.evaluation import MetaEvalResult, meta_eval_rank
 
 ENV_ID = "TrMRL-PointGoal-v0"
@@ -80,16 +80,26 @@ def test_callback_breaks_success_ties_by_return(small_model, tmp_path, monkeypat
 def test_progress_lines_follow_the_updates_and_keep_their_schedule_across_a_resume(capsys, small_policy):
     venv = make_vec_env(ENV_ID, n_envs=2, seed=0)
     model = PPO("TrMRLPolicy", venv, n_steps=40, batch_size=40, n_epochs=1, policy_kwargs=small_policy)
-    model.learn(400, callback=ProgressLineCallback(every=100, total=800, prefix="run: "))
+    model.learn(320, callback=ProgressLineCallback(every=100, total=800, prefix="run: "))
     lines = capsys.readouterr().out.splitlines()
     # an update every 80 steps: the first at or past each multiple of 100, and the end of training
-    assert [line.split(" of ")[0] for line in lines] == ["run: 160", "run: 240", "run: 320", "run: 400"]
-    assert lines[-1].startswith("run: 400 of 800 env steps (50 %), ") and " steps/s, " in lines[-1]
+    assert [line.split(" of ")[0] for line in lines] == ["run: 160", "run: 240", "run: 320"]
+    assert lines[-1].startswith("run: 320 of 800 env steps (40 %), ") and " steps/s, " in lines[-1]
     mean_return = np.mean([info["r"] for info in model.ep_info_buffer])  # PointGoal's trials end within 160 steps
-    assert all("rollout/ep_rew_mean" in line for line in lines) and lines[-1].endswith(f"ep_rew_mean {mean_return:.4g}")
-    # a second learn call goes on from step 400, as a resumed run does: 480 is still in the fourth 100 steps
-    model.learn(240, callback=ProgressLineCallback(every=100, total=800), reset_num_timesteps=False)
-    assert [line.split(" of ")[0] for line in capsys.readouterr().out.splitlines()] == ["560", "640"]
+    assert all("rollout/ep_rew_mean" in line for line in lines) and lines[-1].endswith(f"ep_rew_mean {mean_return:.1f}")
+    # a second learn call goes on from step 320, as a resumed run does: the multiples of 100 from step 0 (400, 500,
+    # 600), not from the call's start (420, 520, 620, which would print 480 instead of 400)
+    model.learn(320, callback=ProgressLineCallback(every=100, total=800), reset_num_timesteps=False)
+    assert [line.split(" of ")[0] for line in capsys.readouterr().out.splitlines()] == ["400", "560", "640"]
+
+
+def test_a_progress_line_counts_only_the_steps_updated_on_when_a_time_limit_stops(tmp_path, capsys, small_policy):
+    venv = make_vec_env(ENV_ID, n_envs=2, seed=0)
+    model = PPO("TrMRLPolicy", venv, n_steps=40, batch_size=40, n_epochs=1, policy_kwargs=small_policy)
+    checkpoints = CheckpointAfterUpdateCallback(40, tmp_path, max_time_s=0)  # stops after the first update
+    model.learn(800, callback=[checkpoints, ProgressLineCallback(every=1000, total=800)])
+    assert checkpoints.stopped_at == 80 and model.num_timesteps == 82  # the cut rollout's first step is counted
+    assert [line.split(" of ")[0] for line in capsys.readouterr().out.splitlines()] == ["80"]
 
 
 def test_progress_lines_refuse_a_bad_interval():
