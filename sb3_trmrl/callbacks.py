@@ -127,8 +127,8 @@ class ProgressLineCallback(BaseCallback):
     One line of progress at the first policy update at or past every ``every`` env steps, and at the end of training:
     a progress display for logs (a batch job's, ``nohup``'s) where a progress bar is unreadable::
 
-        ablate window TrMRL-HalfCheetahVel-v0: 50, seed 0: 504000 of 1000000 env steps (50 %), 275 steps/s,
-        rollout/ep_rew_mean -160.3
+        ablate layers TrMRL-HalfCheetahVel-v0: 8, seed 1: 152000 of 1000000 env steps (15 %), 459 steps/s,
+        rollout/ep_rew_mean -675.4
 
     (one line). Each line counts the steps the policy was updated on: a rollout that an early stop cut (a time limit,
     :class:`CheckpointAfterUpdateCallback`) is not counted, as a resume does not count it. The speed is this
