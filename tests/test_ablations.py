@@ -44,6 +44,16 @@ def test_variants():
         study_variants("heads", ["2", "3"], d_model=64)
 
 
+@pytest.mark.parametrize("conf_file, d_model", [(None, 64), ("ppo_paper.yml", 128)])
+def test_the_heads_are_checked_against_the_base_configs_d_model(tmp_path, conf_file, d_model):
+    """The packaged ppo.yml's HalfCheetahVel entry is the ``cpu`` preset; the paper's yaml its MuJoCo model."""
+    command = ["ablate", "heads", "TrMRL-HalfCheetahVel-v0", "--values", "3", "--storage", str(tmp_path / "s.log")]
+    conf = ["--conf-file", str(Path(CONFIG_DIR) / conf_file)] if conf_file else []
+    with pytest.raises(SystemExit, match=rf"heads values \[3\] do not divide the base architecture's d_model {d_model}"):
+        main([*command, *conf, "--status"])
+    assert not any(tmp_path.iterdir())
+
+
 def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
     """The issue's command: two variants, one seed, two updates each, then the report and its figure."""
     monkeypatch.chdir(tmp_path)

@@ -88,10 +88,10 @@ def main(argv: list[str] | None = None) -> None:
     if len(set(labels)) != len(labels):
         parser.error(f"--reference gives a label twice: {labels!r}")
     check_env_id(args.env_id)
-    from sb3_trmrl.policies import PRESETS
+    from sb3_trmrl.policies import effective_policy_kwargs
 
     base = evaluate_string(base_entry(args.env_id, args.conf_file).get("policy_kwargs")) or {}
-    d_model = base.get("d_model") or PRESETS[base.get("preset", "paper_mujoco")]["d_model"]
+    d_model = effective_policy_kwargs(base)["d_model"]
     grid = AblationStudy(
         args.study,
         args.env_id,
