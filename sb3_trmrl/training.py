@@ -553,8 +553,8 @@ def train(
         with a checkpoint there (:class:`CheckpointAfterUpdateCallback`) and without the final ``model.zip``:
         ``resume=True`` goes on from that checkpoint (None: no limit)
     :param extra_config: more entries for ``config.yml`` (e.g. the study trial the hyper-parameters come from)
-    :param callback: more callbacks for ``learn``, as SB3's ``callback`` argument; they run after the run's own
-        (checkpoints, meta-evaluation)
+    :param callback: more callbacks for ``learn`` (a ``BaseCallback`` or a list of them; SB3's plain functions are
+        refused); they run after the run's own (checkpoints, meta-evaluation)
     :return: the trained model and its run (the model as stopped, if ``max_time_s`` stopped it)
     :raises ValueError: on a bad argument or config, before anything is written
     :raises TypeError: on a ``callback`` that is not a ``BaseCallback`` (or a list of them), before anything is written

@@ -59,8 +59,8 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     command = ["ablate", "heads", ENV_ID, "--values", "1,2", "--seeds", "0", "--budget", "1280", "--storage", "s.log"]
     main(command)
-    progress = [line for line in capsys.readouterr().out.splitlines() if " env steps (" in line]  # one per point
-    assert sorted(line.split(", ")[:2] for line in progress) == [  # Optuna's grid sampler picks the order
+    point_lines = [line for line in capsys.readouterr().out.splitlines() if " env steps (" in line]  # one per point
+    assert sorted(line.split(", ")[:2] for line in point_lines) == [  # Optuna's grid sampler picks the order
         [f"ablate heads {ENV_ID}: {label}", "seed 0: 1280 of 1280 env steps (100 %)"] for label in ("1", "2")
     ]
     main([*command, "--report", "r.json"])
