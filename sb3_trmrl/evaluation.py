@@ -19,7 +19,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
-from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int
+from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int, check_seed
 
 __all__ = [
     "EVALUATION_OWNED_KEYS",
@@ -333,6 +333,7 @@ def evaluate_meta(
     :return: the per-episode and per-step results
     """
     _check_exploration(n_exploration_episodes, check_positive_int("n_episodes", n_episodes))  # before any env is built
+    check_seed("seed", seed)
     tasks_env = make_eval_vec_env(env_id, n_tasks, n_episodes, split, env_kwargs, wrapper_class)
     vec_env: VecEnv = tasks_env
     if normalization is not None:

@@ -21,7 +21,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, check_window_space
-from sb3_trmrl.utils import check_choice, check_positive_int
+from sb3_trmrl.utils import check_choice, check_positive_int, check_seed
 
 __all__ = ["METAWORLD_PROTOCOLS", "MetaWorldAgent", "evaluate_metaworld"]
 
@@ -128,6 +128,7 @@ def evaluate_metaworld(
     from metaworld.evaluation import evaluation, metalearning_evaluation
 
     check_choice("protocol", protocol, METAWORLD_PROTOCOLS)
+    check_seed("seed", seed)
     for key, value in [
         ("num_episodes", num_episodes),
         ("num_evals", num_evals),

@@ -44,7 +44,7 @@ from sb3_trmrl.checkpoints import (
 from sb3_trmrl.evaluation import EVALUATION_OWNED_KEYS, META_EVAL_LOG, check_env_id
 from sb3_trmrl.run_folders import CONFIG_FILE, RunFolderLock, claim_new_run_folder, numbered_run_folders, read_run_config
 from sb3_trmrl.schedules import GeometricDecaySchedule
-from sb3_trmrl.utils import check_choice
+from sb3_trmrl.utils import check_choice, check_seed
 
 __all__ = [
     "ALGOS",
@@ -563,6 +563,7 @@ def train(
     check_env_id(env_id)
     check_choice("method", method, tuple(METHODS))
     check_choice("meta_eval_split", meta_eval_split, ("train", "test"))
+    check_seed("seed", seed)
     _check_positive("n_timesteps", n_timesteps)
     _check_positive("save_freq", save_freq)
     extra_callbacks = _extra_callbacks(callback)

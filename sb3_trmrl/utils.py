@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SPLITS", "check_choice", "check_positive_int"]
+__all__ = ["SPLITS", "check_choice", "check_positive_int", "check_seed"]
 
 #: the task splits: training distribution and fixed held-out tasks
 SPLITS = ("train", "test")
@@ -34,4 +34,17 @@ def check_positive_int(name: str, value: Any) -> int:
     """
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
         raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+    return int(value)
+
+
+def check_seed(name: str, value: Any) -> int:
+    """
+    Return ``value`` as an int, or raise a ``ValueError`` naming it when it is not an int >= 0 (numpy's and
+    gymnasium's seeding refuse negative seeds, deep inside the first env's reset).
+
+    :param name: argument name, for the message
+    :param value: the value given
+    """
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+        raise ValueError(f"{name} must be an int >= 0, got {value!r}")
     return int(value)

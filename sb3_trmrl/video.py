@@ -15,7 +15,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
 from sb3_trmrl.evaluation import EVALUATION_OWNED_KEYS, check_env_id, frozen_normalization, spread_indices, task_rollout
-from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int
+from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int, check_seed
 
 __all__ = ["record_trial"]
 
@@ -73,6 +73,7 @@ def record_trial(
     check_positive_int("n_tasks", n_tasks)
     check_positive_int("n_episodes", n_episodes)
     check_choice("split", split, SPLITS)
+    check_seed("seed", seed)
     if not isinstance(task, int | np.integer) or not 0 <= task < n_tasks:
         raise ValueError(f"task must be an int in [0, {n_tasks}) (n_tasks={n_tasks}), got {task!r}")
     if fps is not None:

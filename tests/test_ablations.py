@@ -196,6 +196,13 @@ def test_a_killed_workers_point_resumes_from_its_checkpoint(tmp_path):
     assert study.trials[1].user_attrs["run_folder"] == str(folder)
 
 
+def test_a_negative_seed_is_refused_before_the_grid_is_created(tmp_path, capsys):
+    command = ["ablate", "heads", ENV_ID, "--values", "1", "--seeds", "0,-1", "--budget", "640"]
+    with pytest.raises(SystemExit, match=r"sb3-trmrl: error: --seeds must be an int >= 0, got -1"):
+        main([*command, "--log-folder", str(tmp_path / "logs"), "--storage", str(tmp_path / "s.log")])
+    assert not any(tmp_path.iterdir())
+
+
 def test_another_grid_under_the_same_name_is_refused(tmp_path):
     _grid(tmp_path, ["1"], [0], 640).open()
     with pytest.raises(ValueError, match=r"holds another grid.*Give this grid its own --study-name"):

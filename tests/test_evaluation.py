@@ -160,3 +160,5 @@ def test_bad_input(model):
         evaluate_meta(model, ENV_ID, n_tasks=1, n_episodes=1, env_kwargs={"n_transitions": 3})
     with pytest.raises(ValueError, match="sets 'split' itself"):
         evaluate_meta(model, ENV_ID, env_kwargs={"split": "train"})
+    with pytest.raises(ValueError, match="seed must be an int >= 0, got -1"):
+        evaluate_meta(model, ENV_ID, seed=-1)

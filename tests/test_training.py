@@ -431,6 +431,13 @@ def test_non_positive_budgets_are_refused(tmp_path, name, value):
     assert not any(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize("seed", [-1, 1.5, True])
+def test_a_seed_numpy_refuses_is_refused_before_anything_is_written(tmp_path, seed):
+    with pytest.raises(ValueError, match=rf"seed must be an int >= 0, got {seed}"):
+        _train_tiny(tmp_path, n_timesteps=80, seed=seed)
+    assert not any(tmp_path.iterdir())
+
+
 def test_resume_skips_a_broken_checkpoint(tmp_path):
     _, run = _train_tiny(tmp_path, n_timesteps=160, overrides=TINY)
     newest = run.folder / "checkpoints" / "rl_model_160_steps.zip"

@@ -51,6 +51,8 @@ def test_video_bad_input(model, tmp_path):
         record_trial(model, ENV_ID, tmp_path / "trial.gif", task=4, n_tasks=4)
     with pytest.raises(ValueError, match="fps"):
         record_trial(model, ENV_ID, tmp_path / "trial.gif", fps=0)
+    with pytest.raises(ValueError, match="seed must be an int >= 0, got -1"):
+        record_trial(model, ENV_ID, tmp_path / "trial.gif", seed=-1)
     with pytest.raises(ValueError, match="task_index"):
         record_trial(model, ENV_ID, tmp_path / "trial.gif", env_kwargs={"task_index": 1})
 

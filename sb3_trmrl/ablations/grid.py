@@ -14,7 +14,7 @@ from optuna.trial import FrozenTrial
 
 from sb3_trmrl.run_folders import read_run_config
 from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, make_storage
-from sb3_trmrl.utils import check_choice
+from sb3_trmrl.utils import check_choice, check_seed
 
 __all__ = ["STUDIES", "AblationStudy", "Variant", "check_run_folders", "point_trials", "study_variants"]
 
@@ -156,6 +156,8 @@ class AblationStudy:
     def __post_init__(self) -> None:
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
             raise ValueError(f"--seeds must list distinct seeds, got {self.seeds!r}")
+        for seed in self.seeds:
+            check_seed("--seeds", seed)
         if not (isinstance(self.budget, int) and self.budget > 0):
             raise ValueError(f"--budget must be a positive number of env steps, got {self.budget!r}")
         self.log_folder = Path(self.log_folder)
