@@ -1,6 +1,6 @@
 """Env steps/s of TrMRL-HalfCheetahVel-v0 vs bare HalfCheetah-v5, random actions, measured side by side.
 
-Usage: python benchmarks/env_throughput.py [--steps 20000] [--repeats 5] [--output benchmarks/results/env_throughput.json]
+Usage: python benchmarks/env_throughput.py [--steps 20000] [--repeats 5] [--output benchmarks/results/throughput/env.json]
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--output", default="benchmarks/results/env_throughput.json")
+    parser.add_argument("--output", default="benchmarks/results/throughput/env.json")
     args = parser.parse_args()
     envs = {
         "bare_half_cheetah_v5": gym.make("HalfCheetah-v5", max_episode_steps=200),

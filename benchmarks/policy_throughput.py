@@ -5,7 +5,7 @@ other, and reports env steps/s over whole PPO iterations (rollout + train). For 
 train phase against the bare transformer forward+backward on the same minibatches, and the latency of one
 policy step for one env.
 
-Usage: python benchmarks/policy_throughput.py [--iterations 2] [--output benchmarks/results/throughput.json]
+Usage: python benchmarks/policy_throughput.py [--iterations 2] [--output benchmarks/results/throughput/policy.json]
        [--device cuda]   (the policies on a GPU, envs on the CPU: ``benchmarks/device_check.sh``)
 """
 
@@ -158,7 +158,7 @@ def policy_step_latency(model: PPO, n: int = 2000) -> dict[str, Any]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--iterations", type=int, default=2, help="timed PPO iterations per method (after one warm-up)")
-    parser.add_argument("--output", default="benchmarks/results/throughput.json")
+    parser.add_argument("--output", default="benchmarks/results/throughput/policy.json")
     parser.add_argument(
         "--methods", nargs="+", default=["trmrl", "trmrl_cpu", "ppo_mlp", "recurrent_ppo", "recurrent_ppo_favourable"]
     )

@@ -7,6 +7,16 @@ cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
 OUT=benchmarks/results
 
+# A line with --max-time exits with status 75 at its time limit, with a checkpoint: run it again until it is done.
+resumable() {
+    local status
+    while true; do
+        "$@" && return 0 || status=$?
+        [ "$status" -eq 75 ] || return "$status"
+        echo "run_learning.sh: time limit reached, resuming" >&2
+    done
+}
+
 # PointGoal: make main's settings, 5 seeds
 $PY benchmarks/learning.py TrMRL-PointGoal-v0 --budget 200000 --runs trmrl:0,1,2,3,4 --runs-folder benchmarks/runs_pointgoal \
     --output $OUT/pointgoal/trmrl.json
@@ -21,7 +31,7 @@ $PY benchmarks/learning.py TrMRL-AntDir-v0 --budget 2000000 --runs trmrl:0 mlp:0
 # ML1-Reach on ML1's own goals (2 M, and the entry's 5 M) and on fresh goals
 $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 2000000 --runs trmrl:0 mlp:0 oracle:0 \
     --runs-folder benchmarks/runs_reach --output $OUT/ml1_reach/ml1_goals_2m.json
-$PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 --max-time 2.5h \
+resumable $PY benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 5000000 --runs trmrl:0 --max-time 2.5h \
     --runs-folder benchmarks/runs_reach_5m --output $OUT/ml1_reach/ml1_goals_5m.json
 $PY benchmarks/learning.py TrMRL-ML1-Reach-Fresh-v0 --budget 2000000 --runs trmrl:0,1,2 \
     --runs-folder benchmarks/runs_reach_fresh --output $OUT/ml1_reach/fresh_seeds012.json
@@ -32,7 +42,7 @@ $PY benchmarks/learning.py TrMRL-ML1-Reach-Fresh-v0 --budget 2000000 --runs mlp:
 # ML1-Push: oracle and MLP on ML1's goals, TrMRL and the MLP on fresh goals
 $PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --runs oracle:0 mlp:0 \
     --runs-folder benchmarks/runs_push --output $OUT/ml1_push/ml1_goals_2m.json
-$PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --runs trmrl:0 mlp:0 --max-time 2.5h \
+resumable $PY benchmarks/learning.py TrMRL-ML1-Push-v0 --budget 2000000 --runs trmrl:0 mlp:0 --max-time 2.5h \
     --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 n_transitions:20 \
     --runs-folder benchmarks/runs_push_fresh --output $OUT/ml1_push/fresh_2m.json
 # The ablation studies (Appendix D): each call works through its grid (resumable, shareable), then writes its report;

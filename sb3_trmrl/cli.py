@@ -389,8 +389,9 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-#: the errors that a user's input causes: printed as one line (``SB3_TRMRL_TRACEBACK=1`` shows the traceback)
-USER_ERRORS = (ValueError, TypeError, FileNotFoundError, BlockingIOError, KeyError)
+#: the errors that a user's input or a missing extra causes: printed as one line (``SB3_TRMRL_TRACEBACK=1`` shows the
+#: traceback)
+USER_ERRORS = (ValueError, TypeError, FileNotFoundError, BlockingIOError, KeyError, ImportError)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -221,7 +221,8 @@ class TrMRLExtractor(BaseFeaturesExtractor):
     :param n_heads: attention heads
     :param n_layers: encoder layers L
     :param dim_feedforward: FFN hidden size
-    :param tfixup: T-Fixup initialisation (paper) instead of PyTorch's standard one
+    :param tfixup: T-Fixup initialisation (paper) instead of the official code's standard one (Xavier-uniform on every
+        encoder matrix, :func:`sb3_trmrl.init.standard_init_`)
     :param layer_norm: None (paper), ``"pre"`` or ``"post"``
     """
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
 from collections.abc import Callable
@@ -50,7 +51,7 @@ def record_trial(
 
     :param model: a trained model (as for :func:`sb3_trmrl.evaluate_meta`)
     :param env_id: a ``TrMRL-*`` id
-    :param output: ``.mp4`` (needs ``imageio-ffmpeg``, installed with the ``zoo`` extra) or ``.gif``
+    :param output: ``.mp4`` or ``.gif`` (both need the ``video`` extra, part of ``mujoco`` and ``metaworld``)
     :param task: which of the evaluation's tasks, in ``[0, n_tasks)``
     :param n_tasks: the number of tasks of the evaluation it replays (they are spread over the split's list)
     :param n_episodes: episodes in the trial
@@ -67,7 +68,7 @@ def record_trial(
     try:
         import imageio.v2 as imageio
     except ImportError as error:
-        raise ImportError("Videos need imageio: pip install 'sb3_trmrl[mujoco]' (or imageio)") from error
+        raise ImportError("Videos need imageio: pip install 'sb3_trmrl[video]'") from error
 
     check_env_id(env_id)
     check_positive_int("n_tasks", n_tasks)
@@ -81,6 +82,8 @@ def record_trial(
     path = Path(output)
     if path.suffix.lower() not in VIDEO_SUFFIXES:
         raise ValueError(f"Video output must end in one of {VIDEO_SUFFIXES}, got {str(path)!r}")
+    if path.suffix.lower() == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
+        raise ImportError(f"An .mp4 needs imageio-ffmpeg: pip install 'sb3_trmrl[video]', or write a .gif; got {str(path)!r}")
     for owned in (*EVALUATION_OWNED_KEYS, "render_mode"):
         if owned in (env_kwargs or {}):
             raise ValueError(f"record_trial sets {owned!r} itself; got env_kwargs[{owned!r}]={env_kwargs[owned]!r}")  # type: ignore[index]

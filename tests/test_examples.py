@@ -28,3 +28,21 @@ def test_plain_transformer_policy_on_a_partially_observable_env():
     model.learn(64)
     obs, _ = env.reset(seed=0)
     assert env.action_space.contains(model.predict(obs, deterministic=True)[0])
+
+
+def test_the_cli_trains_and_evaluates_a_users_own_task(tmp_path, monkeypatch, capsys):
+    """docs/custom_tasks.md's CLI recipe: a yaml entry under ``module:id``, then ``train`` and ``evaluate`` on it."""
+    from sb3_trmrl.cli import main
+
+    monkeypatch.syspath_prepend(str(EXAMPLES))
+    env_id = "hidden_target:HiddenTarget-v0"
+    conf = tmp_path / "hidden_target.yml"
+    conf.write_text(
+        f"{env_id}:\n  n_envs: 2\n  n_timesteps: 80\n  policy: TrMRLPolicy\n  n_steps: 20\n  batch_size: 40\n"
+        "  policy_kwargs: \"dict(preset='cpu')\"\n"
+    )
+    logs = tmp_path / "logs"
+    main(["train", env_id, "--conf-file", str(conf), "--log-folder", str(logs), "--save-freq", "40", "--eval-freq", "0"])
+    (model,) = logs.glob("trmrl/*/model.zip")
+    main(["evaluate", str(model), env_id, "--n-tasks", "2", "--n-episodes", "1"])
+    assert model.parent.name == "HiddenTarget-v0_0" and "return" in capsys.readouterr().out

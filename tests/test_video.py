@@ -53,6 +53,17 @@ def test_video_bad_input(model, tmp_path):
         record_trial(model, ENV_ID, tmp_path / "trial.gif", fps=0)
     with pytest.raises(ValueError, match="seed must be an int >= 0, got -1"):
         record_trial(model, ENV_ID, tmp_path / "trial.gif", seed=-1)
+
+
+def test_an_mp4_without_ffmpeg_names_the_extra(model, tmp_path, monkeypatch):
+    import importlib.util
+
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name: None if name == "imageio_ffmpeg" else find_spec(name))
+    with pytest.raises(ImportError, match=r"An \.mp4 needs imageio-ffmpeg: pip install 'sb3_trmrl\[video\]'"):
+        record_trial(model, ENV_ID, tmp_path / "trial.mp4")
+    assert not any(tmp_path.iterdir())
+    assert record_trial(model, ENV_ID, tmp_path / "trial.gif", n_episodes=1)["frames"] > 0  # a GIF needs no ffmpeg
     with pytest.raises(ValueError, match="task_index"):
         record_trial(model, ENV_ID, tmp_path / "trial.gif", env_kwargs={"task_index": 1})
 

@@ -2,9 +2,9 @@
 # one token per step (n_transitions 1) with memory across the whole trial (memory="trial"; the LSTM is reset only
 # at trial ends, which are the gymnasium episode ends). Same settings and budgets as ppo.yml, except one minibatch
 # per epoch (batch_size = n_steps * n_envs): RecurrentPPO's per-minibatch cost is a Python loop over time, so this
-# is ~4x faster for it (728 vs 168 steps/s on HalfCheetahVel, benchmarks/results/throughput.json).
+# is ~4x faster for it (728 vs 168 steps/s on HalfCheetahVel, benchmarks/results/throughput/policy.json).
 # HalfCheetahVel keeps 8 envs (ppo.yml has 20): at 2 M steps RL² scored -166.8 on episode 1 with 20 envs and
-# batch_size 8000 (one seed, benchmarks/results/halfcheetahvel_envs20_rl2.json) against -130.0 and -122.1 with
+# batch_size 8000 (one seed, benchmarks/results/halfcheetahvel/rl2_envs20.json) against -130.0 and -122.1 with
 # these settings, so the baseline keeps its better configuration.
 
 
@@ -12,7 +12,7 @@ TrMRL-PointGoal-v0:
   n_envs: 8
   n_timesteps: !!float 2e5
   n_steps: 80
-  batch_size: 640            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
+  batch_size: 640            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput/policy.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.95
@@ -29,7 +29,7 @@ TrMRL-HalfCheetahVel-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   n_steps: 400
-  batch_size: 3200            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
+  batch_size: 3200            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput/policy.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -48,7 +48,7 @@ TrMRL-HalfCheetahDir-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   n_steps: 400
-  batch_size: 3200            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
+  batch_size: 3200            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput/policy.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -67,7 +67,7 @@ TrMRL-AntDir-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   n_steps: 400
-  batch_size: 3200            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
+  batch_size: 3200            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput/policy.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.92
@@ -86,7 +86,7 @@ TrMRL-ML1-Reach-v0:
   n_envs: 4
   n_timesteps: !!float 5e6
   n_steps: 5000
-  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
+  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput/policy.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -109,7 +109,7 @@ TrMRL-ML1-Reach-Fresh-v0:
   n_envs: 4
   n_timesteps: !!float 2e6
   n_steps: 5000
-  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
+  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput/policy.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -129,7 +129,7 @@ TrMRL-ML1-Push-v0:
   n_envs: 4
   n_timesteps: !!float 5e6
   n_steps: 5000
-  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
+  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput/policy.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -149,7 +149,7 @@ TrMRL-ML1-PickPlace-v0:
   n_envs: 4
   n_timesteps: !!float 5e6
   n_steps: 5000
-  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
+  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput/policy.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -169,7 +169,7 @@ TrMRL-ML1-v0:
   n_envs: 4
   n_timesteps: !!float 5e6
   n_steps: 5000
-  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
+  batch_size: 20000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput/policy.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9
@@ -190,7 +190,7 @@ TrMRL-ML45-v0:
   n_envs: 9
   n_timesteps: !!float 2e7
   n_steps: 5000
-  batch_size: 45000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput.json)
+  batch_size: 45000            # the whole rollout: RecurrentPPO's favourable setting (benchmarks/results/throughput/policy.json)
   n_epochs: 10
   learning_rate: !!float 0.0003
   gamma: 0.9

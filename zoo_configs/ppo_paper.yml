@@ -5,10 +5,12 @@
 # What stock PPO cannot map (kept as close as possible, listed in docs/deviations.md):
 #  - Two AdamW optimisers (policy lr, value lr) and two update passes (policy epochs, then value epochs):
 #    SB3 has one optimiser and one combined loss (policy + vf_coef * value). We use one AdamW
-#    (weight_decay 0.01, eps 1e-8) with the policy's learning rate; HalfCheetahVel's value lr 2.5e-4 is lost.
+#    (weight_decay 0.01, eps 1e-8) whose value-function parameters learn at value_lr_scale x the policy's rate
+#    (HalfCheetahVel: 2.5e-4 / 3e-5); a shared transformer learns at the policy's rate.
 #  - Gaussian-NLL value loss with a learned value std: SB3 uses MSE (vf_coef 0.5).
-#  - The geometric lr decay window (e.g. HalfCheetahVel x0.1 between iterations 100 and 750): SB3/zoo
-#    schedules are functions of training progress only; the lr here is constant.
+#  - The geometric lr decay (e.g. HalfCheetahVel x0.1 between iterations 100 and 750) is the decay_ schedule
+#    below (sb3_trmrl.schedules.GeometricDecaySchedule); one schedule drives both parameter groups, so
+#    HalfCheetahVel's value rate decays too, where the paper's stays constant.
 #  - Value targets are SB3's GAE(lambda) returns, not Monte-Carlo returns-to-go.
 #  - SB3 clips actions to the Box bounds before env.step; the paper's code does not.
 # No advantage normalisation, no gradient clipping (max_grad_norm .inf), entropy 0, as in the paper.
