@@ -616,8 +616,11 @@ def main() -> None:
     args = parser.parse_args()
     start = time.monotonic()
     _package_hash()  # now, before any training: the cache keys must name the code this process has imported
-    ood = key_values([args.ood], strings=False) if args.ood else None
-    env_kwargs, params = key_values(args.env_kwargs, strings=False), key_values(args.params)
+    try:
+        ood = key_values([args.ood], strings=False) if args.ood else None
+        env_kwargs, params = key_values(args.env_kwargs, strings=False), key_values(args.params)
+    except ValueError as error:
+        raise SystemExit(f"learning.py: error: {error}") from None
     if "env_kwargs" in params:
         raise SystemExit("Give env kwargs with --env-kwargs, not --params env_kwargs:...")
     root: Path = args.runs_folder

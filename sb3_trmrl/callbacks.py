@@ -24,7 +24,7 @@ from sb3_trmrl.evaluation import (
     meta_eval_rank,
     read_meta_eval_log,
 )
-from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int
+from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int, check_seed
 
 __all__ = ["CheckpointAfterUpdateCallback", "MetaEvalCallback", "ProgressLineCallback", "check_max_time"]
 
@@ -225,6 +225,9 @@ class MetaEvalCallback(BaseCallback):
         self.env_id, self.eval_freq = env_id, check_positive_int("eval_freq", eval_freq)
         self.n_tasks, self.n_episodes = check_positive_int("n_tasks", n_tasks), check_positive_int("n_episodes", n_episodes)
         check_choice("split", split, SPLITS)
+        check_seed("seed", seed)
+        if not isinstance(env_kwargs or {}, dict):
+            raise TypeError(f"env_kwargs must be a dict, got {env_kwargs!r}")
         self.env_kwargs = {key: value for key, value in (env_kwargs or {}).items() if key not in EVALUATION_OWNED_KEYS}
         self.split, self.wrapper_class, self.deterministic, self.seed = split, wrapper_class, deterministic, seed
         self.best_model_save_path, self.log_path = best_model_save_path, log_path

@@ -7,12 +7,13 @@ import ast
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sb3_trmrl.utils import SPLITS
+from sb3_trmrl.utils import SPLITS, check_device
 
 __all__ = ["main"]
 
@@ -27,18 +28,18 @@ def key_values(pairs: list[str] | None, strings: bool = True) -> dict[str, Any]:
     :param pairs: the pairs
     :param strings: keep a value that is not a literal as a string (as the zoo's ``-params`` does:
         ``policy_kwargs:dict(preset='cpu')``); without it such a value is an error
-    :raises SystemExit: on a pair without ``:``, or a value that is not a literal when ``strings`` is off
+    :raises ValueError: on a pair without ``:``, or a value that is not a literal when ``strings`` is off
     """
     result: dict[str, Any] = {}
     for pair in pairs or []:
         key, sep, value = pair.partition(":")
         if not sep:
-            raise SystemExit(f"Expected key:value, got {pair!r}")
+            raise ValueError(f"Expected key:value, got {pair!r}")
         try:
             result[key] = ast.literal_eval(value)
-        except (ValueError, SyntaxError) as error:
+        except (ValueError, SyntaxError):
             if not strings:
-                raise SystemExit(f"{pair!r}: {value!r} is not a Python literal") from error
+                raise ValueError(f"{pair!r}: {value!r} is not a Python literal") from None
             result[key] = value
     return result
 
@@ -53,7 +54,7 @@ def _load_any(path: str, device: str) -> Any:
             return candidate.load(path, device=device)
         except Exception as error:  # not this algorithm's zip: try the next one
             errors.append(f"{candidate.__name__}: {error}")
-    raise SystemExit(f"Could not load {path!r}: " + "; ".join(errors))
+    raise ValueError(f"Could not load {path!r}: " + "; ".join(errors))
 
 
 def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
@@ -66,14 +67,26 @@ def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]
 
     model_path = Path(args.model)
     if not model_path.exists():
-        raise SystemExit(f"No model at {str(model_path)!r}")
+        raise FileNotFoundError(f"No model at {str(model_path)!r}")
     if args.vecnormalize and not Path(args.vecnormalize).exists():
-        raise SystemExit(f"No VecNormalize stats at {args.vecnormalize!r}")
+        raise FileNotFoundError(f"No VecNormalize stats at {args.vecnormalize!r}")
     run = Run.of_model(model_path)
     if run is None:
         model = _load_any(str(model_path), args.device)
         from_run: dict[str, Any] = {"env_kwargs": {}, "normalization": args.vecnormalize, "wrapper_class": None}
     else:
+        trained_on, given = run.env_id.rpartition(":")[2], args.env_id.rpartition(":")[2]
+        if trained_on != given:
+            if "protocol" in args and args.output is None:  # evaluate's default output is the run's own meta_test.json
+                raise ValueError(
+                    f"{model_path} was trained on {run.env_id!r}, not {args.env_id!r}: give --output, so that the run's"
+                    " own meta-test file is not replaced by another env's"
+                )
+            warnings.warn(
+                f"{model_path} was trained on {run.env_id!r}; it runs on {args.env_id!r} with that run's env"
+                " kwargs and normalisation stats",
+                stacklevel=1,
+            )
         model, from_run = run.load_model(model_path, args.device), run.meta_test_kwargs(model_path, args.vecnormalize)
     return model, {
         "n_tasks": args.n_tasks,
@@ -104,7 +117,7 @@ def _apply_protocol(args: argparse.Namespace) -> None:
     try:  # the protocol's own checks, before the model is loaded
         MetaTestProtocol(args.n_tasks, args.n_episodes, not args.stochastic, args.n_exploration_episodes)
     except ValueError as error:
-        raise SystemExit(
+        raise ValueError(
             f"evaluate: {error} (--protocol {args.protocol} sets {protocol.n_exploration_episodes} exploration "
             f"episodes of {protocol.n_episodes}; give --n-tasks, --n-episodes, --n-exploration-episodes to change them)"
         ) from error
@@ -138,6 +151,21 @@ def _video(args: argparse.Namespace) -> dict[str, Any]:
         print(f"successes {summary['episode_successes']}")
     print(f"Wrote {summary['output']} ({summary['frames']} frames)")
     return summary
+
+
+def torch_device(text: str) -> str:
+    """
+    A command-line torch device (``auto``, ``cpu``, ``cuda``, ``cuda:1``, ...).
+
+    :param text: the argument
+    :return: the device as given
+    :raises argparse.ArgumentTypeError: naming the bad value and the allowed ones
+    """
+    try:
+        check_device(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
 
 
 def duration(text: str) -> float:
@@ -302,7 +330,7 @@ def _add_meta_test_arguments(parser: argparse.ArgumentParser, n_episodes: int | 
         parser.add_argument("--stochastic", action="store_true", help="sample actions (default: mean action)")
     parser.add_argument("--env-kwargs", nargs="*", help="key:value, e.g. velocity_range:(3,4) for the OOD test")
     parser.add_argument("--vecnormalize", default=None, help="VecNormalize stats (.pkl)")
-    parser.add_argument("--device", default="auto")
+    parser.add_argument("--device", default="auto", type=torch_device, help="torch device (default auto: CUDA when available)")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -344,7 +372,7 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--trial-id", type=int, default=None, help="train with this trial's hyper-parameters (its number)")
     train.add_argument("--best", action="store_true", help="train with the study's best trial's hyper-parameters")
     train.add_argument("--no-progress", action="store_true")
-    train.add_argument("--device", default="auto")
+    train.add_argument("--device", default="auto", type=torch_device, help="torch device (default auto: CUDA when available)")
     train.add_argument("--verbose", type=int, default=1)
     train.set_defaults(handler=_train)
 
@@ -384,7 +412,7 @@ def _parser() -> argparse.ArgumentParser:
     job.add_argument("--seed", type=int, default=0)
     job.add_argument("--log-folder", default="logs")
     job.add_argument("--eval-freq", type=int, default=50_000)
-    job.add_argument("--device", default="auto")
+    job.add_argument("--device", default="auto", type=torch_device, help="torch device (default auto: CUDA when available)")
     job.set_defaults(handler=_main_job)
     return parser
 

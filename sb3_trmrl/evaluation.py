@@ -336,13 +336,14 @@ def evaluate_meta(
     check_seed("seed", seed)
     tasks_env = make_eval_vec_env(env_id, n_tasks, n_episodes, split, env_kwargs, wrapper_class)
     vec_env: VecEnv = tasks_env
-    if normalization is not None:
-        vec_env = frozen_normalization(normalization, vec_env)
-    if vec_env.observation_space != model.observation_space:
+    if vec_env.observation_space != model.observation_space:  # before the stats, which would only assert it
+        vec_env.close()
         raise ValueError(
             f"The model's observation space {model.observation_space!r} does not match {env_id!r} with "
             f"env_kwargs={env_kwargs!r}: {vec_env.observation_space!r}. Evaluate with the env (and kwargs) it was trained on."
         )
+    if normalization is not None:
+        vec_env = frozen_normalization(normalization, vec_env)
     devices = [model.device.index or 0] if model.device.type == "cuda" else []
     with th.random.fork_rng(devices=devices):
         th.manual_seed(seed)
@@ -427,9 +428,21 @@ def frozen_normalization(normalization: VecNormalize | str, vec_env: VecEnv) -> 
     :param normalization: the stats (a ``.pkl`` path or a VecNormalize whose ``obs_rms`` is copied)
     :param vec_env: the evaluation envs
     :return: the normalised envs
+    :raises FileNotFoundError: for a path that does not exist
+    :raises ValueError: for a file that is not VecNormalize stats, or stats of another observation space
     """
     if isinstance(normalization, str | os.PathLike):
-        frozen = VecNormalize.load(str(normalization), vec_env)
+        path = str(normalization)
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"No VecNormalize stats at {path!r}")
+        try:
+            frozen = VecNormalize.load(path, vec_env)
+        except AssertionError as error:  # VecNormalize's check of the saved space against the envs'
+            raise ValueError(f"The VecNormalize stats {path!r} were saved for another observation space: {error}") from None
+        except Exception as error:  # a model zip, a truncated file: pickle's many errors
+            raise ValueError(f"{path!r} is not a VecNormalize stats file ({type(error).__name__}: {error})") from None
+    elif not isinstance(normalization, VecNormalize):
+        raise TypeError(f"normalization must be a VecNormalize or the path of its saved stats, got {normalization!r}")
     else:
         frozen = VecNormalize(
             vec_env,

@@ -346,8 +346,17 @@ def plot_run(folder: str | os.PathLike) -> list[Path]:
 
     :param folder: the run folder
     :return: the PNG paths written
+    :raises FileNotFoundError: for a path that is not a folder, or a folder with nothing to plot
     """
     folder = Path(folder)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"No run folder at {str(folder)!r} (plot takes the folder, e.g. logs/trmrl/<env_id>_<seed>)")
+    if (
+        not (folder / "meta_test.json").exists()
+        and not read_progress(folder)[0].size
+        and not read_meta_eval_log(folder / META_EVAL_LOG)
+    ):
+        raise FileNotFoundError(f"Nothing to plot in {str(folder)!r}: no progress*.csv, {META_EVAL_LOG} or meta_test.json")
     out = folder / "plots"
     out.mkdir(exist_ok=True)
     written = []

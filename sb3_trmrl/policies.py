@@ -137,10 +137,13 @@ class TrMRLPolicy(ActorCriticPolicy):
             raise TypeError(f"TrMRLPolicy supports Box action spaces (a Gaussian head), got {action_space!r}")
         check_choice("preset", preset, tuple(PRESETS))
         check_choice("value_function", value_function, VALUE_FUNCTIONS)
-        if not init_std > 0:
-            raise ValueError(f"init_std must be > 0, got {init_std!r}")
-        if not value_lr_scale > 0:
-            raise ValueError(f"value_lr_scale must be > 0, got {value_lr_scale!r}")
+        for name, number in (
+            ("init_std", init_std),
+            ("value_lr_scale", value_lr_scale),
+            ("output_weights_scale", output_weights_scale),
+        ):
+            if isinstance(number, bool) or not isinstance(number, int | float | np.number) or not 0 < number < math.inf:
+                raise ValueError(f"{name} must be a finite number > 0, got {number!r}")
         self.value_lr_scale = float(value_lr_scale)
         for owned in ("features_extractor_class", "features_extractor_kwargs", "share_features_extractor", "log_std_init"):
             if kwargs.pop(owned, None) is not None:

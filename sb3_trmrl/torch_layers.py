@@ -245,6 +245,8 @@ class TrMRLExtractor(BaseFeaturesExtractor):
         ):
             check_positive_int(name, value)
         check_choice("layer_norm", layer_norm, LAYER_NORMS)
+        if not isinstance(tfixup, bool):  # "False" from a config would be truthy: T-Fixup on, silently
+            raise ValueError(f"tfixup must be True (T-Fixup, the paper) or False (standard init), got {tfixup!r}")
         if tfixup and layer_norm is not None:
             raise ValueError(
                 f"tfixup=True with layer_norm={layer_norm!r}: T-Fixup replaces LayerNorm; use tfixup=False with"

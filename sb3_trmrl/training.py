@@ -14,6 +14,7 @@ import inspect
 import os
 import re
 import shutil
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,7 +45,7 @@ from sb3_trmrl.checkpoints import (
 from sb3_trmrl.evaluation import EVALUATION_OWNED_KEYS, META_EVAL_LOG, check_env_id
 from sb3_trmrl.run_folders import CONFIG_FILE, RunFolderLock, claim_new_run_folder, numbered_run_folders, read_run_config
 from sb3_trmrl.schedules import GeometricDecaySchedule
-from sb3_trmrl.utils import check_choice, check_seed
+from sb3_trmrl.utils import check_choice, check_device, check_positive_int, check_seed
 
 __all__ = [
     "ALGOS",
@@ -267,24 +268,29 @@ class Run:
             raise ImportError(
                 f"The config of {self.env_id!r} has an env_wrapper, which needs the RL Zoo: pip install 'sb3_trmrl[zoo]'"
             ) from error
-        return get_wrapper_class(self.hyperparams)
+        try:
+            return get_wrapper_class(self.hyperparams)
+        except (AttributeError, ImportError) as error:
+            raise ValueError(f"env_wrapper {self.hyperparams['env_wrapper']!r} cannot be imported: {error}") from None
 
-    def make_env(self, seed: int, append_monitors: bool = False) -> VecEnv:
+    def make_env(self, seed: int, append_monitors: bool = False, n_envs: int | None = None, monitor: bool = True) -> VecEnv:
         """
         The training VecEnv (Monitor, optional env_wrapper and VecNormalize) as the zoo would build it.
 
         :param seed: the envs' seed
         :param append_monitors: append to the ``monitor/*.csv`` files instead of rewriting them (a resume)
+        :param n_envs: this many envs instead of the entry's ``n_envs``
+        :param monitor: write ``monitor/*.csv`` (False: Monitor wrappers without files, as for a check of the config)
         """
         params = self.hyperparams
         monitor_kwargs = {**evaluate_string(params.get("monitor_kwargs", {})), "override_existing": not append_monitors}
         vec_env = make_vec_env(
             self.env_id,
-            n_envs=int(params.get("n_envs", 1)),
+            n_envs=int(params.get("n_envs", 1)) if n_envs is None else n_envs,
             seed=seed,
             env_kwargs=params.get("env_kwargs"),
             wrapper_class=self.wrapper_class(),
-            monitor_dir=str(self.folder / "monitor"),
+            monitor_dir=str(self.folder / "monitor") if monitor else None,
             monitor_kwargs=monitor_kwargs,
         )
         normalize = evaluate_string(params.get("normalize", False))
@@ -390,6 +396,8 @@ def _resumed_run(
             raise ValueError(f"{checkpoint.stats_path} holds VecNormalize stats but the run's config has no 'normalize'")
         saved_total = config.get("n_timesteps")
         total = n_timesteps if n_timesteps is not None else int(saved_total or float(hyperparams.get("n_timesteps", 1e6)))
+        _check_sizes(hyperparams)  # overrides of the resume included
+        _check_positive("n_timesteps", total)
         return _Start(Run(env_id, method, config["algo"], hyperparams, seed, folder), lock, total, checkpoint, config)
     except BaseException:
         lock.release()
@@ -400,6 +408,8 @@ def _new_run(
     base: Path, env_id: str, method: str, algo: str, seed: int, hyperparams: dict[str, Any], n_timesteps: int | None
 ) -> _Start:
     """A new run folder (``base`` or the next free ``base_<k>``), claimed, with its stale logs removed."""
+    total = n_timesteps if n_timesteps is not None else int(float(hyperparams.get("n_timesteps", 1e6)))
+    _check_positive("n_timesteps", total)
     lock = claim_new_run_folder(base, _holds_results)
     folder = lock.folder
     # an earlier attempt here saved no model: its logs (and best/ model) are stale; the lock says nobody uses them
@@ -407,7 +417,6 @@ def _new_run(
         stale.unlink(missing_ok=True)
     shutil.rmtree(folder / "best", ignore_errors=True)
     shutil.rmtree(folder / "monitor", ignore_errors=True)
-    total = n_timesteps if n_timesteps is not None else int(float(hyperparams.get("n_timesteps", 1e6)))
     return _Start(Run(env_id, method, algo, hyperparams, seed, folder), lock, total, None)
 
 
@@ -425,17 +434,46 @@ def _start_run(
     algo, default_conf = METHODS[method]
     base = Path(log_folder) / method / f"{env_id.split(':')[-1]}_{seed}"
     if resume:
-        start = _resumed_run(base, env_id, method, seed, overrides, n_timesteps)
-    else:
-        hyperparams = {**load_hyperparams(conf_file or CONFIG_DIR / default_conf, env_id), **overrides}
-        start = _new_run(base, env_id, method, algo, seed, hyperparams, n_timesteps)
-    if not isinstance(start.run.hyperparams.get("env_kwargs") or {}, dict):
-        start.lock.release()
+        return _resumed_run(base, env_id, method, seed, overrides, n_timesteps)
+    hyperparams = {**load_hyperparams(conf_file or CONFIG_DIR / default_conf, env_id), **overrides}
+    _check_config(Run(env_id, method, algo, hyperparams, seed, base))  # before the folder is claimed
+    return _new_run(base, env_id, method, algo, seed, hyperparams, n_timesteps)
+
+
+def _check_sizes(hyperparams: dict[str, Any]) -> None:
+    """The entry's sizes and shapes that SB3 or the zoo would only trip over (an IndexError, an assert)."""
+    if not isinstance(hyperparams.get("env_kwargs") or {}, dict):
         raise ValueError(
-            f"env_kwargs must be a dict, got {start.run.hyperparams['env_kwargs']!r}; on the command line write a dict"
+            f"env_kwargs must be a dict, got {hyperparams['env_kwargs']!r}; on the command line write a dict"
             " literal, e.g. --params \"env_kwargs:{'train_goals': 'fresh'}\""
         )
-    return start
+    for key in ("n_envs", "n_steps", "batch_size", "n_epochs"):
+        if key in hyperparams:
+            check_positive_int(key, hyperparams[key])
+    if "n_timesteps" in hyperparams:
+        _check_positive("n_timesteps", int(float(hyperparams["n_timesteps"])))
+
+
+def _check_config(run: Run) -> None:
+    """
+    A new run's config mistakes, before anything is written: its entry parsed and its sizes checked, then its
+    algorithm built once on envs without monitor files (at most 2 of them, so that SB3's own check of
+    ``n_steps * n_envs`` answers as for the run) and thrown away.
+
+    :param run: the run to start (its folder is not touched)
+    :raises ValueError: naming the mistake (an env kwarg gymnasium does not know raises its ``TypeError``)
+    """
+    _check_sizes(run.hyperparams)
+    kwargs = run.algo_kwargs()
+    vec_env = run.make_env(run.seed, n_envs=min(int(run.hyperparams.get("n_envs", 1)), 2), monitor=False)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the run's own construction warns (a mini-batch size, say) once
+            ALGOS[run.algo](env=vec_env, device="cpu", verbose=0, **kwargs)
+    except AssertionError as error:
+        raise ValueError(f"{ALGOS[run.algo].__name__} refuses the config of {run.env_id!r}: {error}") from None
+    finally:
+        vec_env.close()
 
 
 def _build_model(start: _Start, device: str, verbose: int) -> BaseAlgorithm:
@@ -564,6 +602,12 @@ def train(
     check_choice("method", method, tuple(METHODS))
     check_choice("meta_eval_split", meta_eval_split, ("train", "test"))
     check_seed("seed", seed)
+    check_device(device)
+    if isinstance(meta_eval_freq, bool) or not isinstance(meta_eval_freq, int) or meta_eval_freq < 0:
+        raise ValueError(f"meta_eval_freq must be an int >= 0 (0: never), got {meta_eval_freq!r}")
+    if meta_eval_freq:
+        check_positive_int("meta_eval_tasks", meta_eval_tasks)
+        check_positive_int("meta_eval_episodes", meta_eval_episodes)
     _check_positive("n_timesteps", n_timesteps)
     _check_positive("save_freq", save_freq)
     extra_callbacks = _extra_callbacks(callback)

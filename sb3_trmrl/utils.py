@@ -6,8 +6,9 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import torch as th
 
-__all__ = ["SPLITS", "check_choice", "check_positive_int", "check_seed"]
+__all__ = ["SPLITS", "check_choice", "check_device", "check_positive_int", "check_seed"]
 
 #: the task splits: training distribution and fixed held-out tasks
 SPLITS = ("train", "test")
@@ -48,3 +49,21 @@ def check_seed(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
         raise ValueError(f"{name} must be an int >= 0, got {value!r}")
     return int(value)
+
+
+def check_device(device: Any) -> str | th.device:
+    """
+    Return ``device``, or raise a ``ValueError`` naming it when torch does not know it (``"auto"`` is SB3's: CUDA
+    when available).
+
+    :param device: ``"auto"``, ``"cpu"``, ``"cuda"``, ``"cuda:1"``, a ``torch.device``, ...
+    """
+    if isinstance(device, th.device) or device == "auto":
+        return device
+    try:
+        th.device(device)
+    except (RuntimeError, TypeError):
+        raise ValueError(
+            f"Unknown device {device!r}; expected 'auto', 'cpu', 'cuda', 'cuda:N' or another torch device"
+        ) from None
+    return device

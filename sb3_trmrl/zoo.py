@@ -191,7 +191,7 @@ def _pop_option(argv: list[str], name: str) -> str | None:
     for index, item in enumerate(argv):
         if item == name:
             if index + 1 >= len(argv):
-                raise SystemExit(f"{name} needs a value")
+                raise ValueError(f"{name} needs a value")
             value = argv[index + 1]
             del argv[index : index + 2]
             return value
@@ -235,8 +235,8 @@ def optimize(argv: list[str]) -> None:
     interval_text = _pop_option(argv, "--heartbeat-interval")
     try:
         interval = DEFAULT_HEARTBEAT_INTERVAL if interval_text is None else int(interval_text)
-    except ValueError as error:
-        raise SystemExit(f"--heartbeat-interval: not a whole number of seconds: {interval_text!r}") from error
+    except ValueError:
+        raise ValueError(f"--heartbeat-interval: not a whole number of seconds: {interval_text!r}") from None
     storage_text = _option(argv, "--storage")
     storage = None if storage_text is None else make_storage(storage_text, interval)
     zoo_sampler = HYPERPARAMS_SAMPLER["ppo"]

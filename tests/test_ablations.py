@@ -196,10 +196,20 @@ def test_a_killed_workers_point_resumes_from_its_checkpoint(tmp_path):
     assert study.trials[1].user_attrs["run_folder"] == str(folder)
 
 
-def test_a_negative_seed_is_refused_before_the_grid_is_created(tmp_path, capsys):
-    command = ["ablate", "heads", ENV_ID, "--values", "1", "--seeds", "0,-1", "--budget", "640"]
-    with pytest.raises(SystemExit, match=r"sb3-trmrl: error: --seeds must be an int >= 0, got -1"):
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (["--seeds", "0,-1"], "sb3-trmrl: error: --seeds must be an int >= 0, got -1"),
+        (["--save-freq", "0"], "sb3-trmrl: error: --save-freq must be a positive number of env steps, got 0"),
+        (["--max-points", "0"], None),  # argparse's usage error: exit status 2, the message on stderr
+    ],
+)
+def test_bad_grid_options_are_refused_before_the_grid_is_created(tmp_path, capsys, options, message):
+    command = ["ablate", "heads", ENV_ID, "--values", "1", "--seeds", "0", "--budget", "640", *options]
+    with pytest.raises(SystemExit, match=message):
         main([*command, "--log-folder", str(tmp_path / "logs"), "--storage", str(tmp_path / "s.log")])
+    if message is None:
+        assert "--max-points must be >= 1" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
 
 

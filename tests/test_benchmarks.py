@@ -282,9 +282,9 @@ def test_key_values() -> None:
         "velocity_range": (3, 4),
         "train_goals": "fresh",
     }
-    with pytest.raises(SystemExit, match=r"'train_goals:fresh': 'fresh' is not a Python literal"):
+    with pytest.raises(ValueError, match=r"'train_goals:fresh': 'fresh' is not a Python literal"):
         key_values(["train_goals:fresh"], strings=False)
-    with pytest.raises(SystemExit, match="Expected key:value, got 'gamma'"):
+    with pytest.raises(ValueError, match="Expected key:value, got 'gamma'"):
         key_values(["gamma"])
     policy = "dict(preset='cpu', value_function='shared')"  # the zoo's policy_kwargs are such strings
     assert key_values([f"policy_kwargs:{policy}", "gamma:0.9"]) == {

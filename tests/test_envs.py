@@ -254,3 +254,18 @@ def test_effective_env_kwargs_fill_in_registered_and_default_kwargs():
     assert effective_env_kwargs("TrMRL-HalfCheetahVel-v0", {"n_transitions": 5, "episode_length": 200}) == base
     assert effective_env_kwargs("TrMRL-HalfCheetahVel-v0", {"n_transitions": 10}) != base
     assert effective_env_kwargs("TrMRL-ML1-Reach-Fresh-v0", {})["n_transitions"] == 20
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"episode_length": 0}, "episode_length must be an int >= 1, got 0"),
+        ({"n_transitions": 0}, "n_transitions must be an int >= 1, got 0"),
+        ({"memory": "trail"}, "Unknown memory 'trail'; expected one of"),
+        ({"trial_end": "done"}, "Unknown trial_end 'done'; expected one of"),
+    ],
+)
+def test_register_meta_task_refuses_bad_window_settings_when_called(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        sb3_trmrl.register_meta_task("BadWindow-v0", PointGoalEnv, **kwargs)
+    assert "BadWindow-v0" not in gym.registry

@@ -162,3 +162,22 @@ def test_bad_input(model):
         evaluate_meta(model, ENV_ID, env_kwargs={"split": "train"})
     with pytest.raises(ValueError, match="seed must be an int >= 0, got -1"):
         evaluate_meta(model, ENV_ID, seed=-1)
+
+
+def test_bad_normalization_stats_are_named(model, tmp_path):
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    kwargs = {"n_tasks": 1, "n_episodes": 1}
+    with pytest.raises(FileNotFoundError, match=r"No VecNormalize stats at '.*missing\.pkl'"):
+        evaluate_meta(model, ENV_ID, normalization=str(tmp_path / "missing.pkl"), **kwargs)
+    model.save(tmp_path / "model.zip")
+    with pytest.raises(ValueError, match=r"model\.zip' is not a VecNormalize stats file"):
+        evaluate_meta(model, ENV_ID, normalization=str(tmp_path / "model.zip"), **kwargs)
+    with pytest.raises(TypeError, match="normalization must be a VecNormalize or the path of its saved stats, got 5"):
+        evaluate_meta(model, ENV_ID, normalization=5, **kwargs)  # type: ignore[arg-type]
+    other = VecNormalize(make_vec_env(ENV_ID, env_kwargs={"n_transitions": 3}), norm_obs_keys=["transitions"])
+    other.save(tmp_path / "other.pkl")
+    with pytest.raises(ValueError, match="were saved for another observation space"):
+        evaluate_meta(model, ENV_ID, normalization=str(tmp_path / "other.pkl"), **kwargs)
+    with pytest.raises(ValueError, match="does not match"):  # the model's space is checked first, not the stats'
+        evaluate_meta(model, ENV_ID, env_kwargs={"n_transitions": 3}, normalization=str(tmp_path / "missing.pkl"))

@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 
+import gymnasium
 import pytest
 import torch as th
 import yaml
@@ -368,6 +369,40 @@ def test_cli_train_evaluate_plot(tmp_path, capsys):
     main(["plot", str(folder)])
     for name in ("learning_curve", "adaptation", "online_reward", "working_memory_pca"):
         assert (folder / "plots" / f"{name}.png").stat().st_size > 1000
+    with pytest.raises(SystemExit, match=r"sb3-trmrl: error: No run folder at '.*model\.zip' \(plot takes the folder"):
+        main(["plot", model])
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(SystemExit, match="sb3-trmrl: error: Nothing to plot in"):
+        main(["plot", str(tmp_path / "empty")])
+    assert not any((tmp_path / "empty").iterdir())
+
+
+def test_evaluating_on_another_env_never_replaces_the_runs_own_meta_test(tmp_path):
+    _, run = _train_tiny(tmp_path, n_timesteps=80, overrides=TINY)
+    spec = gymnasium.spec(ENV_ID)
+    gymnasium.register("PointGoalCopy-v0", entry_point=spec.entry_point, kwargs=spec.kwargs)
+    try:
+        model = str(run.folder / "model.zip")
+        with pytest.raises(SystemExit, match="trained on 'TrMRL-PointGoal-v0', not 'PointGoalCopy-v0': give --output"):
+            main(["evaluate", model, "PointGoalCopy-v0", "--n-tasks", "1", "--n-episodes", "1"])
+        assert not (run.folder / "meta_test.json").exists()
+        with pytest.warns(UserWarning, match="was trained on 'TrMRL-PointGoal-v0'; it runs on 'PointGoalCopy-v0'"):
+            main(
+                [
+                    "evaluate",
+                    model,
+                    "PointGoalCopy-v0",
+                    "--n-tasks",
+                    "1",
+                    "--n-episodes",
+                    "1",
+                    "--output",
+                    str(tmp_path / "c.json"),
+                ]
+            )
+        assert json.loads((tmp_path / "c.json").read_text())["env_id"] == "PointGoalCopy-v0"
+    finally:
+        del gymnasium.registry["PointGoalCopy-v0"]
 
 
 def test_python_m_entry_point():
@@ -438,6 +473,60 @@ def test_a_seed_numpy_refuses_is_refused_before_anything_is_written(tmp_path, se
     assert not any(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"n_envs": 0}, "n_envs must be an int >= 1, got 0"),
+        ({"n_steps": 0}, "n_steps must be an int >= 1, got 0"),
+        ({"batch_size": 0}, "batch_size must be an int >= 1, got 0"),
+        ({"n_timesteps": -5}, "n_timesteps must be a positive number of env steps, got -5"),
+        ({"env_wrapper": "sb3_trmrl.wrappers.NoSuch"}, "env_wrapper 'sb3_trmrl.wrappers.NoSuch' cannot be imported"),
+        ({"env_kwargs": {"radus": 2.0}}, "radus"),
+        ({"policy_kwargs": "dict(preset='cpuu')"}, "Unknown preset 'cpuu'"),
+        ({"policy_kwargs": "dict(preset='cpu', n_heads=5)"}, "n_heads"),
+        ({"policy_kwargs": "dict(preset='cpu', tfixup='False')"}, "tfixup must be True"),
+        ({"policy_kwargs": "dict(preset='cpu', output_weights_scale=-1)"}, "output_weights_scale must be a finite number > 0"),
+        ({"learning_rate": -1.0}, "Invalid learning rate: -1.0"),
+        (
+            {"n_steps": 1, "n_envs": 1, "batch_size": 2},
+            r"PPO refuses the config of 'TrMRL-PointGoal-v0': `n_steps \* n_envs` must be greater than 1",
+        ),
+    ],
+)
+def test_a_config_mistake_is_refused_before_anything_is_written(tmp_path, overrides, message):
+    """A new run's config is checked whole (its algorithm built once, on envs without monitor files) first."""
+    with pytest.raises((ValueError, TypeError), match=message):
+        _train_tiny(tmp_path, n_timesteps=None, overrides={**TINY, **overrides})
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_config_budget_of_zero_saves_no_untrained_model(tmp_path):
+    with pytest.raises(ValueError, match="n_timesteps must be a positive number of env steps, got 0"):
+        _train_tiny(tmp_path, overrides={**TINY, "n_timesteps": 0})  # the entry's budget, no n_timesteps argument
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"device": "gpu"}, "Unknown device 'gpu'; expected 'auto', 'cpu', 'cuda'"),
+        ({"meta_eval_freq": -5}, r"meta_eval_freq must be an int >= 0 \(0: never\), got -5"),
+        ({"meta_eval_freq": 80, "meta_eval_tasks": 0}, "meta_eval_tasks must be an int >= 1, got 0"),
+    ],
+)
+def test_bad_train_arguments_are_refused_before_anything_is_written(tmp_path, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        _train_tiny(tmp_path, n_timesteps=80, overrides=TINY, **kwargs)
+    assert not any(tmp_path.iterdir())
+
+
+def test_the_cli_refuses_an_unknown_device_in_one_line(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["train", ENV_ID, "--device", "gpu", "--log-folder", str(tmp_path)])
+    assert "argument --device: Unknown device 'gpu'" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
+
+
 def test_resume_skips_a_broken_checkpoint(tmp_path):
     _, run = _train_tiny(tmp_path, n_timesteps=160, overrides=TINY)
     newest = run.folder / "checkpoints" / "rl_model_160_steps.zip"
@@ -482,6 +571,7 @@ def test_kill_at_a_checkpoint_then_resume(tmp_path):
         (["n_step:100"], "Unknown config key(s) ['n_step'] for PPO; allowed:"),
         (["learning_rate:'lin-3e-4'"], "Unknown schedule 'lin-3e-4'; use 'lin_<float>'"),
         (["policy_kwargs:dict(preset='big')"], "Unknown preset 'big'"),
+        (["n_steps=100"], "sb3-trmrl: error: Expected key:value, got 'n_steps=100'"),
     ],
 )
 def test_config_mistakes_are_one_line(tmp_path, params, message):

@@ -11,6 +11,7 @@ from sb3_trmrl.ablations.grid import STUDIES, AblationStudy, base_entry, study_v
 from sb3_trmrl.ablations.reports import report
 from sb3_trmrl.ablations.runner import run_points
 from sb3_trmrl.ablations.status import print_status
+from sb3_trmrl.cli import torch_device
 from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL
 
 __all__ = ["main"]
@@ -70,7 +71,7 @@ def _parser() -> argparse.ArgumentParser:
         help="with --report: a reference meta-test score to draw (repeatable), e.g. 'memoryless MLP=-204.9'",
     )
     parser.add_argument("--status", action="store_true", help="print where each point stands; train nothing")
-    parser.add_argument("--device", default="auto")
+    parser.add_argument("--device", default="auto", type=torch_device, help="torch device (default auto: CUDA when available)")
     return parser
 
 
@@ -87,6 +88,8 @@ def main(argv: list[str] | None = None) -> None:
     labels = [label for label, _ in args.reference]
     if len(set(labels)) != len(labels):
         parser.error(f"--reference gives a label twice: {labels!r}")
+    if args.max_points is not None and args.max_points < 1:
+        parser.error(f"--max-points must be >= 1 (leave it out to run until the grid is done), got {args.max_points}")
     check_env_id(args.env_id)
     from sb3_trmrl.policies import effective_policy_kwargs
 

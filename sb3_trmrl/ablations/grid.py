@@ -160,6 +160,8 @@ class AblationStudy:
             check_seed("--seeds", seed)
         if not (isinstance(self.budget, int) and self.budget > 0):
             raise ValueError(f"--budget must be a positive number of env steps, got {self.budget!r}")
+        if not (isinstance(self.save_freq, int) and self.save_freq > 0):
+            raise ValueError(f"--save-freq must be a positive number of env steps, got {self.save_freq!r}")
         self.log_folder = Path(self.log_folder)
         self.name = self.study_name or f"ablate-{self.study}-{self.env_id}-{self.budget}"
         #: None for the packaged ``ppo.yml``, else the first 12 hex digits of the SHA-256 of the base entry

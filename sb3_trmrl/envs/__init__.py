@@ -126,6 +126,13 @@ def register_meta_task(
     :param kwargs: more defaults of :func:`make_trial_env` (``n_transitions``, ``memory``) or of the env class
     """
     check_positive_int("episodes_per_trial", episodes_per_trial)
+    if episode_length is not None:
+        check_positive_int("episode_length", episode_length)
+    if "n_transitions" in kwargs:  # the window's settings fail here, not at the first gym.make
+        check_positive_int("n_transitions", kwargs["n_transitions"])
+    for name, allowed in (("memory", MEMORY_MODES), ("split", SPLITS), ("trial_end", TRIAL_ENDS)):
+        if name in kwargs:
+            check_choice(name, kwargs[name], allowed)
     kwargs = {"env_class": env_class, "episodes_per_trial": episodes_per_trial, "episode_length": episode_length, **kwargs}
     gym.register(env_id, entry_point="sb3_trmrl.envs:make_trial_env", kwargs=kwargs)
 
