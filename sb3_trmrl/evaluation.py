@@ -226,6 +226,8 @@ def check_env_id(env_id: str) -> None:
 
     :param env_id: the env id
     """
+    if not isinstance(env_id, str):
+        raise TypeError(f"env_id must be a registered id (a string such as 'TrMRL-PointGoal-v0'), got {env_id!r}")
     module, _, name = env_id.rpartition(":")
     if module:  # gymnasium's "module:id" form imports the module first
         importlib.import_module(module)
@@ -287,8 +289,16 @@ def make_eval_vec_env(
         return factory
 
     probe = gym.make(env_id, **kwargs)
-    tasks = probe.get_wrapper_attr("task_sampler").tasks(split)
-    probe.close()
+    try:
+        sampler = probe.get_wrapper_attr("task_sampler")
+    except AttributeError:
+        raise ValueError(
+            f"{env_id!r} is not a meta-task id (its env has no task_sampler): give a TrMRL-* id or one registered by"
+            " sb3_trmrl.register_meta_task"
+        ) from None
+    finally:
+        probe.close()
+    tasks = sampler.tasks(split)
     indices: list[int | None] = [None] * n_tasks if tasks is None else list(spread_indices(len(tasks), n_tasks))
     return DummyVecEnv([make(index) for index in indices])
 
@@ -332,6 +342,10 @@ def evaluate_meta(
         :meth:`~MetaEvalResult.evaluation_success` leaves out (they run all the same)
     :return: the per-episode and per-step results
     """
+    if not isinstance(model, BaseAlgorithm):
+        raise TypeError(f"model must be a trained SB3 model (PPO.load(path), say), got {model!r}")
+    if not isinstance(deterministic, bool | np.bool_):  # "no" would be truthy: mean actions, silently
+        raise TypeError(f"deterministic must be True (mean actions) or False (sampled), got {deterministic!r}")
     _check_exploration(n_exploration_episodes, check_positive_int("n_episodes", n_episodes))  # before any env is built
     check_seed("seed", seed)
     tasks_env = make_eval_vec_env(env_id, n_tasks, n_episodes, split, env_kwargs, wrapper_class)

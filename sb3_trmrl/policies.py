@@ -72,8 +72,12 @@ def _net_arch_dict(net_arch: list[int] | dict[str, list[int]] | None) -> dict[st
     if isinstance(net_arch, dict):
         if set(net_arch) - {"pi", "vf"}:
             raise ValueError(f"net_arch dict keys must be 'pi' and 'vf', got {net_arch!r}")
-        return {"pi": list(net_arch.get("pi", [])), "vf": list(net_arch.get("vf", []))}
-    return {"pi": list(net_arch), "vf": list(net_arch)}
+        arch = {"pi": list(net_arch.get("pi", [])), "vf": list(net_arch.get("vf", []))}
+    else:
+        arch = {"pi": list(net_arch), "vf": list(net_arch)}
+    if any(isinstance(size, bool) or not isinstance(size, int) or size < 1 for sizes in arch.values() for size in sizes):
+        raise ValueError(f"net_arch must list layer sizes (ints >= 1), got {net_arch!r}")
+    return arch
 
 
 class TrMRLPolicy(ActorCriticPolicy):
@@ -135,6 +139,8 @@ class TrMRLPolicy(ActorCriticPolicy):
         check_window_space(observation_space)
         if not isinstance(action_space, spaces.Box):
             raise TypeError(f"TrMRLPolicy supports Box action spaces (a Gaussian head), got {action_space!r}")
+        if not (isinstance(activation_fn, type) and issubclass(activation_fn, nn.Module)):
+            raise TypeError(f"activation_fn must be a torch.nn.Module class such as nn.Tanh, got {activation_fn!r}")
         check_choice("preset", preset, tuple(PRESETS))
         check_choice("value_function", value_function, VALUE_FUNCTIONS)
         for name, number in (

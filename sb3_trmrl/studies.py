@@ -212,7 +212,10 @@ def load_trial(storage: str | os.PathLike, study_name: str, trial_number: int | 
     :param study_name: the study's name
     :param trial_number: the trial's number (as Optuna and ``sb3-trmrl optimize`` print it), None for the best
     :raises ValueError: naming the study's studies or trials when there is no such study or trial
+    :raises FileNotFoundError: for a journal file or SQLite database that does not exist (nothing is created)
     """
+    if storage_file_missing(storage):
+        raise FileNotFoundError(f"No study storage at {str(storage)!r}")
     opened = make_storage(storage)
     names = [summary.study_name for summary in optuna.get_all_study_summaries(opened)]
     if study_name not in names:

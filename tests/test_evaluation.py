@@ -162,6 +162,12 @@ def test_bad_input(model):
         evaluate_meta(model, ENV_ID, env_kwargs={"split": "train"})
     with pytest.raises(ValueError, match="seed must be an int >= 0, got -1"):
         evaluate_meta(model, ENV_ID, seed=-1)
+    with pytest.raises(ValueError, match="'Pendulum-v1' is not a meta-task id"):
+        evaluate_meta(model, "Pendulum-v1")
+    with pytest.raises(TypeError, match="env_id must be a registered id"):
+        evaluate_meta(model, None)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="model must be a trained SB3 model"):
+        evaluate_meta("model.zip", ENV_ID)  # type: ignore[arg-type]
 
 
 def test_bad_normalization_stats_are_named(model, tmp_path):

@@ -174,8 +174,18 @@ def test_bad_policy_kwargs():
         _model(value_function="both")
     with pytest.raises(ValueError, match=r"'log_std_init'.*init_std"):
         _model(log_std_init=0.0)
-    with pytest.raises(ValueError, match="init_std must be > 0, got 0"):
+    with pytest.raises(ValueError, match="init_std must be a finite number > 0, got 0"):
         _model(init_std=0)
+    with pytest.raises(ValueError, match="value_lr_scale must be a finite number > 0, got inf"):
+        _model(value_lr_scale=float("inf"))
+    with pytest.raises(ValueError, match="output_weights_scale must be a finite number > 0, got -1"):
+        _model(output_weights_scale=-1)
+    with pytest.raises(ValueError, match=r"tfixup must be True \(T-Fixup, the paper\) or False"):
+        _model(tfixup="False")
+    with pytest.raises(ValueError, match=r"net_arch must list layer sizes \(ints >= 1\), got \[-1\]"):
+        _model(net_arch=[-1])
+    with pytest.raises(TypeError, match="activation_fn must be a torch.nn.Module class such as nn.Tanh, got 'tanh'"):
+        _model(activation_fn="tanh")
 
 
 @pytest.mark.gpu

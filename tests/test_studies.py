@@ -133,6 +133,9 @@ def test_train_from_a_trial(tmp_path):
     storage = str(tmp_path / "study.log")
     _study_with_a_trmrl_trial(storage)
     assert load_trial(storage, "trmrl", None).number == 0
+    with pytest.raises(FileNotFoundError, match=r"No study storage at '.*missing\.log'"):
+        load_trial(str(tmp_path / "missing.log"), "trmrl", 0)
+    assert not (tmp_path / "missing.log").exists()
     for flag in (["--trial-id", "0"], ["--best"]):
         main(["train", ENV_ID, "--timesteps", "80", "--log-folder", str(tmp_path), "--no-progress", "--verbose", "0",
               "--storage", storage, "--study-name", "trmrl", *flag, "--params", "n_envs:2", "n_steps:40"])  # fmt: skip
