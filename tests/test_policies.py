@@ -184,7 +184,7 @@ def test_bad_policy_kwargs():
         _model(tfixup="False")
     with pytest.raises(ValueError, match=r"net_arch must list layer sizes \(ints >= 1\), got \[-1\]"):
         _model(net_arch=[-1])
-    with pytest.raises(TypeError, match="activation_fn must be a torch.nn.Module class such as nn.Tanh, got 'tanh'"):
+    with pytest.raises(TypeError, match=r"activation_fn must be a torch\.nn\.Module class such as nn\.Tanh, got 'tanh'"):
         _model(activation_fn="tanh")
 
 
