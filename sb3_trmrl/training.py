@@ -186,6 +186,10 @@ class Run:
         saved = read_run_config(folder)
         if not saved:
             raise ValueError(f"No run in {folder}: its {CONFIG_FILE} is missing or empty")
+        missing = [key for key in ("env_id", "method", "algo", "hyperparams", "seed") if key not in saved]
+        if missing:
+            raise ValueError(f"{folder / CONFIG_FILE} lacks {missing!r}: it is not a config.yml that sb3-trmrl train wrote")
+        check_choice(f"algo in {folder / CONFIG_FILE}:", saved["algo"], tuple(ALGOS))
         return cls(saved["env_id"], saved["method"], saved["algo"], saved["hyperparams"], saved["seed"], folder)
 
     def load_model(self, path: str | os.PathLike | None = None, device: str = "auto") -> BaseAlgorithm:

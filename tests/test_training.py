@@ -596,3 +596,13 @@ def test_yaml_without_the_id_is_one_line(tmp_path):
         [sys.executable, "-m", "sb3_trmrl", "train", ENV_ID, "--conf-file", str(conf)], capture_output=True, text=True
     )
     assert "Traceback" not in result.stderr and "has no entry" in result.stderr and "TrMRL-AntDir-v0" in result.stderr
+
+
+def test_a_config_yml_that_train_did_not_write_is_named(tmp_path):
+    saved = {"env_id": ENV_ID, "method": "trmrl", "algo": "ppo", "hyperparams": dict(TINY), "seed": 0}
+    (tmp_path / "config.yml").write_text(yaml.safe_dump({key: value for key, value in saved.items() if key != "algo"}))
+    with pytest.raises(ValueError, match=r"config\.yml lacks \['algo'\]: it is not a config\.yml that sb3-trmrl train wrote"):
+        Run.from_folder(tmp_path)
+    (tmp_path / "config.yml").write_text(yaml.safe_dump({**saved, "algo": "pppo"}))
+    with pytest.raises(ValueError, match=r"Unknown algo in .*config\.yml: 'pppo'; expected one of \['ppo', 'ppo_lstm'\]"):
+        Run.from_folder(tmp_path)
