@@ -77,10 +77,10 @@ def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]
     else:
         trained_on, given = run.env_id.rpartition(":")[2], args.env_id.rpartition(":")[2]
         if trained_on != given:
-            if "protocol" in args and args.output is None:  # evaluate's default output is the run's own meta_test.json
+            if args.output is None:  # the default file beside the model holds the trained env's results
                 raise ValueError(
-                    f"{model_path} was trained on {run.env_id!r}, not {args.env_id!r}: give --output, so that the run's"
-                    " own meta-test file is not replaced by another env's"
+                    f"{model_path} was trained on {run.env_id!r}, not {args.env_id!r}: give --output, so that the default"
+                    " file beside the model is not replaced by another env's"
                 )
             warnings.warn(
                 f"{model_path} was trained on {run.env_id!r}; it runs on {args.env_id!r} with that run's env"

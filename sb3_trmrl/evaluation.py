@@ -357,7 +357,11 @@ def evaluate_meta(
             f"env_kwargs={env_kwargs!r}: {vec_env.observation_space!r}. Evaluate with the env (and kwargs) it was trained on."
         )
     if normalization is not None:
-        vec_env = frozen_normalization(normalization, vec_env)
+        try:
+            vec_env = frozen_normalization(normalization, vec_env)
+        except BaseException:
+            tasks_env.close()
+            raise
     devices = [model.device.index or 0] if model.device.type == "cuda" else []
     with th.random.fork_rng(devices=devices):
         th.manual_seed(seed)

@@ -75,7 +75,11 @@ def _net_arch_dict(net_arch: list[int] | dict[str, list[int]] | None) -> dict[st
         arch = {"pi": list(net_arch.get("pi", [])), "vf": list(net_arch.get("vf", []))}
     else:
         arch = {"pi": list(net_arch), "vf": list(net_arch)}
-    if any(isinstance(size, bool) or not isinstance(size, int) or size < 1 for sizes in arch.values() for size in sizes):
+    if any(
+        isinstance(size, bool) or not isinstance(size, int | np.integer) or size < 1
+        for sizes in arch.values()
+        for size in sizes
+    ):
         raise ValueError(f"net_arch must list layer sizes (ints >= 1), got {net_arch!r}")
     return arch
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch as th
 import torch.nn.functional as F
 from gymnasium import spaces
@@ -245,7 +246,7 @@ class TrMRLExtractor(BaseFeaturesExtractor):
         ):
             check_positive_int(name, value)
         check_choice("layer_norm", layer_norm, LAYER_NORMS)
-        if not isinstance(tfixup, bool):  # "False" from a config would be truthy: T-Fixup on, silently
+        if not isinstance(tfixup, bool | np.bool_):  # "False" from a config would be truthy: T-Fixup on, silently
             raise ValueError(f"tfixup must be True (T-Fixup, the paper) or False (standard init), got {tfixup!r}")
         if tfixup and layer_norm is not None:
             raise ValueError(

@@ -83,7 +83,8 @@ _ZOO_KEYS = ("n_envs", "n_timesteps", "normalize", "env_kwargs", "env_wrapper", 
 
 def load_hyperparams(conf_file: str | os.PathLike, env_id: str) -> dict[str, Any]:
     """
-    The entry of ``env_id`` (else ``default``) in an RL-Zoo yaml file.
+    The entry of ``env_id`` (else, for a ``module:id``, the entry of the bare ``id``, the key the RL Zoo reads with
+    ``--gym-packages module``; else ``default``) in an RL-Zoo yaml file.
 
     :param conf_file: path of the yaml file
     :param env_id: env id
@@ -91,8 +92,9 @@ def load_hyperparams(conf_file: str | os.PathLike, env_id: str) -> dict[str, Any
     """
     with open(conf_file) as file:
         configs = yaml.safe_load(file)
-    if env_id in configs:
-        return dict(configs[env_id])
+    for key in (env_id, env_id.rpartition(":")[2]):
+        if key in configs:
+            return dict(configs[key])
     if "default" in configs:
         return dict(configs["default"])
     raise ValueError(f"{env_id!r} has no entry (and there is no 'default') in {conf_file}; entries: {sorted(configs)!r}")
@@ -324,7 +326,10 @@ class Run:
 
 def _check_algo_kwargs(algo_class: type[BaseAlgorithm], kwargs: dict[str, Any]) -> None:
     """A config key that is neither the zoo's nor an argument of the algorithm: name it and the allowed ones."""
-    allowed = set(inspect.signature(algo_class.__init__).parameters) - {"self", "env", "kwargs"}
+    for key, option in (("seed", "--seed"), ("device", "--device"), ("verbose", "--verbose")):
+        if key in kwargs:
+            raise ValueError(f"Config key {key!r} is set by sb3-trmrl train itself ({option}): remove it from the entry")
+    allowed = set(inspect.signature(algo_class.__init__).parameters) - {"self", "env", "kwargs", "seed", "device", "verbose"}
     unknown = sorted(set(kwargs) - allowed)
     if unknown:
         raise ValueError(
@@ -445,7 +450,11 @@ def _start_run(
 
 
 def _check_sizes(hyperparams: dict[str, Any]) -> None:
-    """The entry's sizes and shapes that SB3 or the zoo would only trip over (an IndexError, an assert)."""
+    """
+    The entry's sizes and shapes that SB3 or the zoo would only trip over (an IndexError, an assert).
+
+    :param hyperparams: the run's entry (overrides included)
+    """
     if not isinstance(hyperparams.get("env_kwargs") or {}, dict):
         raise ValueError(
             f"env_kwargs must be a dict, got {hyperparams['env_kwargs']!r}; on the command line write a dict"
@@ -619,7 +628,7 @@ def train(
         check_max_time(max_time_s)
     start = _start_run(env_id, method, conf_file, seed, n_timesteps, log_folder, resume, overrides or {})
     try:
-        start.run.algo_kwargs()  # the config's mistakes, before the envs are built
+        start.run.algo_kwargs()  # a resume's overrides, before the envs are built (a new run's were checked whole)
         model = _build_model(start, device, verbose)
         _write_config_and_logger(model, start, verbose, extra_config)
         meta_eval = {

@@ -40,14 +40,14 @@ def check_positive_int(name: str, value: Any) -> int:
 
 def check_seed(name: str, value: Any) -> int:
     """
-    Return ``value`` as an int, or raise a ``ValueError`` naming it when it is not an int >= 0 (numpy's and
-    gymnasium's seeding refuse negative seeds, deep inside the first env's reset).
+    Return ``value`` as an int, or raise a ``ValueError`` naming it when it is not an int in [0, 2**32) (numpy's
+    and gymnasium's seeding refuse the others, deep inside the first env's reset or SB3's ``set_random_seed``).
 
     :param name: argument name, for the message
     :param value: the value given
     """
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
-        raise ValueError(f"{name} must be an int >= 0, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or not 0 <= value < 2**32:
+        raise ValueError(f"{name} must be an int >= 0 (and < 2**32), got {value!r}")
     return int(value)
 
 

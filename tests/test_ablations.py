@@ -199,7 +199,7 @@ def test_a_killed_workers_point_resumes_from_its_checkpoint(tmp_path):
 @pytest.mark.parametrize(
     ("options", "message"),
     [
-        (["--seeds", "0,-1"], "sb3-trmrl: error: --seeds must be an int >= 0, got -1"),
+        (["--seeds", "0,-1"], "sb3-trmrl: error: --seeds must be an int >= 0 \\(and < 2\\*\\*32\\), got -1"),
         (["--save-freq", "0"], "sb3-trmrl: error: --save-freq must be a positive number of env steps, got 0"),
         (["--max-points", "0"], None),  # argparse's usage error: exit status 2, the message on stderr
     ],

@@ -103,7 +103,7 @@ def test_a_progress_line_counts_only_the_steps_updated_on_when_a_time_limit_stop
 
 
 def test_meta_eval_callback_refuses_a_bad_seed_or_env_kwargs_when_built():
-    with pytest.raises(ValueError, match="seed must be an int >= 0, got -1"):
+    with pytest.raises(ValueError, match="seed must be an int >= 0 \\(and < 2\\*\\*32\\), got -1"):
         MetaEvalCallback(ENV_ID, seed=-1)
     with pytest.raises(TypeError, match=r"env_kwargs must be a dict, got \[1, 2\]"):
         MetaEvalCallback(ENV_ID, env_kwargs=[1, 2])  # type: ignore[arg-type]

@@ -300,5 +300,5 @@ def test_metaworld_own_evaluator_drives_a_trmrl_model(tmp_path):
     assert 0.0 <= meta["mean_success_rate"] <= 1.0 and np.isfinite(meta["mean_return"])
     with pytest.raises(ValueError, match="protocol"):
         evaluate_metaworld(model, "reach-v3", protocol="maml")
-    with pytest.raises(ValueError, match="seed must be an int >= 0, got -1"):
+    with pytest.raises(ValueError, match="seed must be an int >= 0 \\(and < 2\\*\\*32\\), got -1"):
         evaluate_metaworld(model, "reach-v3", seed=-1)

@@ -160,7 +160,7 @@ def test_bad_input(model):
         evaluate_meta(model, ENV_ID, n_tasks=1, n_episodes=1, env_kwargs={"n_transitions": 3})
     with pytest.raises(ValueError, match="sets 'split' itself"):
         evaluate_meta(model, ENV_ID, env_kwargs={"split": "train"})
-    with pytest.raises(ValueError, match="seed must be an int >= 0, got -1"):
+    with pytest.raises(ValueError, match="seed must be an int >= 0 \\(and < 2\\*\\*32\\), got -1"):
         evaluate_meta(model, ENV_ID, seed=-1)
     with pytest.raises(ValueError, match="'Pendulum-v1' is not a meta-task id"):
         evaluate_meta(model, "Pendulum-v1")

@@ -31,14 +31,16 @@ def test_plain_transformer_policy_on_a_partially_observable_env():
 
 
 def test_the_cli_trains_and_evaluates_a_users_own_task(tmp_path, monkeypatch, capsys):
-    """docs/custom_tasks.md's CLI recipe: a yaml entry under ``module:id``, then ``train`` and ``evaluate`` on it."""
+    """docs/custom_tasks.md's CLI recipe: ``module:id`` on the command line, the yaml entry under the bare id (the key
+    the RL Zoo reads), then ``train`` and ``evaluate`` on it; a ``module:id`` key would be read first."""
     from sb3_trmrl.cli import main
+    from sb3_trmrl.training import load_hyperparams
 
     monkeypatch.syspath_prepend(str(EXAMPLES))
     env_id = "hidden_target:HiddenTarget-v0"
     conf = tmp_path / "hidden_target.yml"
     conf.write_text(
-        f"{env_id}:\n  n_envs: 2\n  n_timesteps: 80\n  policy: TrMRLPolicy\n  n_steps: 20\n  batch_size: 40\n"
+        "HiddenTarget-v0:\n  n_envs: 2\n  n_timesteps: 80\n  policy: TrMRLPolicy\n  n_steps: 20\n  batch_size: 40\n"
         "  policy_kwargs: \"dict(preset='cpu')\"\n"
     )
     logs = tmp_path / "logs"
@@ -46,3 +48,6 @@ def test_the_cli_trains_and_evaluates_a_users_own_task(tmp_path, monkeypatch, ca
     (model,) = logs.glob("trmrl/*/model.zip")
     main(["evaluate", str(model), env_id, "--n-tasks", "2", "--n-episodes", "1"])
     assert model.parent.name == "HiddenTarget-v0_0" and "return" in capsys.readouterr().out
+    both = tmp_path / "both.yml"
+    both.write_text(f"HiddenTarget-v0:\n  n_envs: 2\n{env_id}:\n  n_envs: 3\n")
+    assert load_hyperparams(both, env_id)["n_envs"] == 3 and load_hyperparams(both, "HiddenTarget-v0")["n_envs"] == 2

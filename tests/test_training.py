@@ -466,9 +466,9 @@ def test_non_positive_budgets_are_refused(tmp_path, name, value):
     assert not any(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("seed", [-1, 1.5, True])
+@pytest.mark.parametrize("seed", [-1, 1.5, True, 2**32])
 def test_a_seed_numpy_refuses_is_refused_before_anything_is_written(tmp_path, seed):
-    with pytest.raises(ValueError, match=rf"seed must be an int >= 0, got {seed}"):
+    with pytest.raises(ValueError, match=rf"seed must be an int >= 0 \(and < 2\*\*32\), got {seed}"):
         _train_tiny(tmp_path, n_timesteps=80, seed=seed)
     assert not any(tmp_path.iterdir())
 
@@ -504,6 +504,20 @@ def test_a_config_budget_of_zero_saves_no_untrained_model(tmp_path):
     with pytest.raises(ValueError, match="n_timesteps must be a positive number of env steps, got 0"):
         _train_tiny(tmp_path, overrides={**TINY, "n_timesteps": 0})  # the entry's budget, no n_timesteps argument
     assert not any(tmp_path.iterdir())
+
+
+def test_the_config_check_leaves_the_run_unchanged(tmp_path, monkeypatch):
+    """The throwaway model of the config check must not move a random stream: published runs stay reproducible."""
+    checked, _ = _train_tiny(tmp_path / "checked", n_timesteps=160, overrides=TINY)
+    monkeypatch.setattr("sb3_trmrl.training._check_config", lambda run: None)
+    unchecked, _ = _train_tiny(tmp_path / "unchecked", n_timesteps=160, overrides=TINY)
+    for (name, a), b in zip(checked.policy.state_dict().items(), unchecked.policy.state_dict().values(), strict=True):
+        assert th.equal(a, b), name
+    from sb3_trmrl.plots import read_progress
+
+    for key in ("rollout/ep_rew_mean", "train/loss"):
+        curves = [read_progress(tmp_path / run / "trmrl" / f"{ENV_ID}_0", key) for run in ("checked", "unchecked")]
+        assert len(curves[0][0]) >= 1 and all((a == b).all() for a, b in zip(*curves, strict=True)), key
 
 
 @pytest.mark.parametrize(

@@ -51,7 +51,7 @@ def test_video_bad_input(model, tmp_path):
         record_trial(model, ENV_ID, tmp_path / "trial.gif", task=4, n_tasks=4)
     with pytest.raises(ValueError, match="fps"):
         record_trial(model, ENV_ID, tmp_path / "trial.gif", fps=0)
-    with pytest.raises(ValueError, match="seed must be an int >= 0, got -1"):
+    with pytest.raises(ValueError, match="seed must be an int >= 0 \\(and < 2\\*\\*32\\), got -1"):
         record_trial(model, ENV_ID, tmp_path / "trial.gif", seed=-1)
 
 
@@ -59,7 +59,9 @@ def test_an_mp4_without_ffmpeg_names_the_extra(model, tmp_path, monkeypatch):
     import importlib.util
 
     find_spec = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec", lambda name: None if name == "imageio_ffmpeg" else find_spec(name))
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, package=None: None if name == "imageio_ffmpeg" else find_spec(name, package)
+    )
     with pytest.raises(ImportError, match=r"An \.mp4 needs imageio-ffmpeg: pip install 'sb3_trmrl\[video\]'"):
         record_trial(model, ENV_ID, tmp_path / "trial.mp4")
     assert not any(tmp_path.iterdir())

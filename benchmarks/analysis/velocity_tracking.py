@@ -96,7 +96,10 @@ def main() -> None:
     parser.add_argument("--env-kwargs", nargs="*", default=[], help="key:value, e.g. velocity_range:(3,4) for OOD")
     parser.add_argument("--output", type=Path, required=True, help="a .json; the plot goes next to it as .png")
     args = parser.parse_args()
-    env_kwargs = key_values(args.env_kwargs, strings=False)
+    try:
+        env_kwargs = key_values(args.env_kwargs, strings=False)
+    except ValueError as error:
+        raise SystemExit(f"velocity_tracking.py: error: {error}") from None
     results = []
     for folder in args.runs:
         if Run.from_folder(folder).env_id != "TrMRL-HalfCheetahVel-v0":
