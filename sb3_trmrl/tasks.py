@@ -8,7 +8,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from sb3_trmrl.utils import SPLITS, check_choice
+from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int
 
 __all__ = ["ContinuousTaskSampler", "DiscreteTaskSampler", "ListTaskSampler", "MetaTaskEnv", "TaskSampler"]
 
@@ -100,8 +100,7 @@ class ContinuousTaskSampler(TaskSampler):
         low, high = float(low), float(high)
         if not np.isfinite(low) or not np.isfinite(high) or low > high:
             raise ValueError(f"{name} range must be finite with low <= high, got ({low!r}, {high!r})")
-        if n_test_tasks < 1:
-            raise ValueError(f"n_test_tasks must be >= 1, got {n_test_tasks!r}")
+        check_positive_int("n_test_tasks", n_test_tasks)
         self.name, self.low, self.high = name, low, high
         width = (high - low) / n_test_tasks
         self._test = [float(low + (k + 0.5) * width) for k in range(n_test_tasks)]
@@ -127,6 +126,8 @@ class DiscreteTaskSampler(TaskSampler):
 
     def __init__(self, name: str, values: Sequence[float]) -> None:
         self.name, self._values = name, [float(v) for v in values]
+        if not self._values:
+            raise ValueError(f"DiscreteTaskSampler {name!r} needs at least one task value, got {values!r}")
 
     def tasks(self, split: str) -> list[float]:
         check_choice("split", split, SPLITS)
@@ -147,6 +148,9 @@ class ListTaskSampler(TaskSampler):
 
     def __init__(self, train: Sequence[Any], test: Sequence[Any], describe: Any) -> None:
         self._splits = {"train": list(train), "test": list(test)}
+        empty = [split for split, tasks in self._splits.items() if not tasks]
+        if empty:
+            raise ValueError(f"ListTaskSampler needs tasks in both splits; {empty!r} is empty")
         self._describe = describe
 
     def tasks(self, split: str) -> list[Any]:

@@ -159,6 +159,17 @@ def test_half_cheetah_vel_reward_and_tasks():
         assert 3.0 <= ood.reset(seed=seed)[1]["task"]["goal_velocity"] <= 4.0
     with pytest.raises(ValueError, match=r"goal_velocity range must be finite with low <= high, got \(3.0, 1.0\)"):
         gym.make("TrMRL-HalfCheetahVel-v0", velocity_range=(3.0, 1.0))
+    with pytest.raises(ValueError, match=r"velocity_range must be \(low, high\), got 3"):
+        gym.make("TrMRL-HalfCheetahVel-v0", velocity_range=3)
+
+
+def test_task_samplers_refuse_what_they_could_not_sample():
+    with pytest.raises(ValueError, match=r"n_test_tasks must be an int >= 1, got 2\.5"):
+        sb3_trmrl.ContinuousTaskSampler("target", 0.0, 1.0, n_test_tasks=2.5)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="DiscreteTaskSampler 'direction' needs at least one task value, got \\[\\]"):
+        sb3_trmrl.DiscreteTaskSampler("direction", [])
+    with pytest.raises(ValueError, match="ListTaskSampler needs tasks in both splits; \\['test'\\] is empty"):
+        sb3_trmrl.ListTaskSampler(["a"], [], str)
 
 
 @pytest.mark.mujoco

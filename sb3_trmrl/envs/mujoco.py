@@ -42,7 +42,7 @@ class HalfCheetahVelEnv(HalfCheetahEnv):
     """
 
     def __init__(self, velocity_range: tuple[float, float] = (0.0, 3.0), n_test_tasks: int = 20, **kwargs: Any) -> None:
-        if len(velocity_range) != 2:
+        if not isinstance(velocity_range, tuple | list) or len(velocity_range) != 2:
             raise ValueError(f"velocity_range must be (low, high), got {velocity_range!r}")
         self.task_sampler = ContinuousTaskSampler("goal_velocity", velocity_range[0], velocity_range[1], n_test_tasks)
         kwargs.setdefault("ctrl_cost_weight", 0.05)
