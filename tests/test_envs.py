@@ -129,6 +129,10 @@ def test_unknown_kwarg_of_toy_is_rejected():
         gym.make("TrMRL-PointGoal-v0", radius=-1.0)
     with pytest.raises(ValueError, match="n_transitions must be an int >= 1, got 0"):
         gym.make("TrMRL-PointGoal-v0", n_transitions=0)
+    with pytest.raises(
+        ValueError, match=r"Unknown env kwarg\(s\) \['radus'\] for PointGoalEnv; it takes \[.*'radius'.*\], the window"
+    ):
+        gym.make("TrMRL-PointGoal-v0", radus=2.0)
 
 
 @pytest.mark.mujoco

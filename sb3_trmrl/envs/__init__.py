@@ -80,8 +80,24 @@ def make_trial_env(
     check_choice("split", split, SPLITS)
     check_choice("trial_end", trial_end, TRIAL_ENDS)
     creator = load_env_creator(env_class) if isinstance(env_class, str) else env_class
+    _check_env_kwargs(creator, env_kwargs)
     env: gym.Env = creator(**env_kwargs)  # type: ignore[assignment]
     return make_meta_env(env, episodes_per_trial, episode_length, n_transitions, memory, split, task_index, trial_end)
+
+
+def _check_env_kwargs(creator: Callable[..., gym.Env], env_kwargs: dict[str, Any]) -> None:
+    """A kwarg that neither the window nor the env class takes (a typo): name it and every allowed one."""
+    try:
+        parameters = inspect.signature(creator).parameters
+    except (TypeError, ValueError):  # a builtin or C factory: let it speak for itself
+        return
+    if any(parameter.kind is inspect.Parameter.VAR_KEYWORD for parameter in parameters.values()):
+        return
+    unknown = sorted(set(env_kwargs) - set(parameters))
+    if unknown:
+        window = [name for name in inspect.signature(make_trial_env).parameters if name not in ("env_class", "env_kwargs")]
+        name = getattr(creator, "__name__", repr(creator))
+        raise ValueError(f"Unknown env kwarg(s) {unknown!r} for {name}; it takes {sorted(parameters)!r}, the window {window!r}")
 
 
 def effective_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
