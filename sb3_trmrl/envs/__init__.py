@@ -97,7 +97,9 @@ def _check_env_kwargs(creator: Callable[..., gym.Env], env_kwargs: dict[str, Any
     if unknown:
         window = [name for name in inspect.signature(make_trial_env).parameters if name not in ("env_class", "env_kwargs")]
         name = getattr(creator, "__name__", repr(creator))
-        raise ValueError(f"Unknown env kwarg(s) {unknown!r} for {name}; it takes {sorted(parameters)!r}, the window {window!r}")
+        raise ValueError(
+            f"Unknown env kwarg(s) {unknown!r} for {name}; it takes {sorted(parameters)!r}, the window {window!r}"
+        )
 
 
 def effective_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
