@@ -85,7 +85,7 @@ def make_trial_env(
     return make_meta_env(env, episodes_per_trial, episode_length, n_transitions, memory, split, task_index, trial_end)
 
 
-def _check_env_kwargs(creator: Callable[..., gym.Env], env_kwargs: dict[str, Any]) -> None:
+def _check_env_kwargs(creator: Callable[..., Any], env_kwargs: dict[str, Any]) -> None:
     """A kwarg that neither the window nor the env class takes (a typo): name it and every allowed one."""
     try:
         parameters = inspect.signature(creator).parameters
