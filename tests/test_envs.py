@@ -130,7 +130,7 @@ def test_unknown_kwarg_of_toy_is_rejected():
     with pytest.raises(ValueError, match="n_transitions must be an int >= 1, got 0"):
         gym.make("TrMRL-PointGoal-v0", n_transitions=0)
     with pytest.raises(
-        ValueError, match=r"Unknown env kwarg\(s\) \['radus'\] for PointGoalEnv; it takes \[.*'radius'.*\], the window"
+        TypeError, match=r"Unknown env kwarg\(s\) \['radus'\] for PointGoalEnv; it takes \[.*'radius'.*\], the window"
     ):
         gym.make("TrMRL-PointGoal-v0", radus=2.0)
 

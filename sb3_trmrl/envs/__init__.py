@@ -97,7 +97,7 @@ def _check_env_kwargs(creator: Callable[..., Any], env_kwargs: dict[str, Any]) -
     if unknown:
         window = [name for name in inspect.signature(make_trial_env).parameters if name not in ("env_class", "env_kwargs")]
         name = getattr(creator, "__name__", repr(creator))
-        raise ValueError(
+        raise TypeError(  # TypeError, as Python's own: SB3's make_vec_env retries without render_mode on it
             f"Unknown env kwarg(s) {unknown!r} for {name}; it takes {sorted(parameters)!r}, the window {window!r}"
         )
 
