@@ -8,7 +8,7 @@ import importlib
 import json
 import os
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass, field
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -165,8 +165,13 @@ class MetaEvalResult:
         The result saved by :meth:`to_dict` (e.g. the JSON of ``sb3-trmrl evaluate --output``), without features.
 
         :param data: a dict from :meth:`to_dict`
+        :raises ValueError: naming the keys of a meta-test result that ``data`` lacks
         """
         data = dict(data)
+        required = [item.name for item in fields(cls) if item.default is MISSING and item.default_factory is MISSING]
+        missing = [key for key in required if key not in data]
+        if missing:
+            raise ValueError(f"Not a saved meta-test result: it lacks {missing!r}")
         data["reward_per_step"] = [np.nan if value is None else value for value in data["reward_per_step"]]
         return cls(**data)
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -125,8 +127,13 @@ def test_subproc_vec_env_with_prefixed_id():
 
 
 def test_unknown_kwarg_of_toy_is_rejected():
-    with pytest.raises(ValueError, match="radius and max_step must be > 0"):
+    with pytest.raises(ValueError, match="radius and max_step must be finite and > 0"):
         gym.make("TrMRL-PointGoal-v0", radius=-1.0)
+    with pytest.raises(ValueError, match="radius and max_step must be finite and > 0, got nan"):
+        gym.make("TrMRL-PointGoal-v0", radius=float("nan"))
+    for typo in ("sb3_trmrl.envs.toy:PointGoalEnvv", "sb3_trmrl.envs.toy.PointGoalEnv"):
+        with pytest.raises(ValueError, match=rf"env_class '{re.escape(typo)}' cannot be imported \(give 'module:Class'\)"):
+            sb3_trmrl.make_trial_env(typo)
     with pytest.raises(ValueError, match="n_transitions must be an int >= 1, got 0"):
         gym.make("TrMRL-PointGoal-v0", n_transitions=0)
     with pytest.raises(

@@ -170,6 +170,13 @@ def test_bad_input(model):
         evaluate_meta("model.zip", ENV_ID)  # type: ignore[arg-type]
 
 
+def test_a_dict_that_is_not_a_saved_result_is_named(model):
+    data = evaluate_meta(model, ENV_ID, n_tasks=1, n_episodes=1).to_dict()
+    assert MetaEvalResult.from_dict(data).to_dict() == data
+    with pytest.raises(ValueError, match=r"Not a saved meta-test result: it lacks \['reward_per_step', 'per_task'\]"):
+        MetaEvalResult.from_dict({k: v for k, v in data.items() if k not in ("reward_per_step", "per_task")})
+
+
 def test_bad_normalization_stats_are_named(model, tmp_path):
     from stable_baselines3.common.vec_env import VecNormalize
 

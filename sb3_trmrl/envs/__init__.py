@@ -79,7 +79,10 @@ def make_trial_env(
     check_choice("memory", memory, MEMORY_MODES)
     check_choice("split", split, SPLITS)
     check_choice("trial_end", trial_end, TRIAL_ENDS)
-    creator = load_env_creator(env_class) if isinstance(env_class, str) else env_class
+    try:
+        creator = load_env_creator(env_class) if isinstance(env_class, str) else env_class
+    except (AttributeError, ImportError, ValueError) as error:  # a typo in "module:Class", or no colon
+        raise ValueError(f"env_class {env_class!r} cannot be imported (give 'module:Class'): {error}") from None
     _check_env_kwargs(creator, env_kwargs)
     env: gym.Env = creator(**env_kwargs)  # type: ignore[assignment]
     return make_meta_env(env, episodes_per_trial, episode_length, n_transitions, memory, split, task_index, trial_end)

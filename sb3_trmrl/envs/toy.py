@@ -35,8 +35,8 @@ class PointGoalEnv(gym.Env):
         self, radius: float = 1.0, max_step: float = 0.1, n_test_tasks: int = 20, render_mode: str | None = None
     ) -> None:
         super().__init__()
-        if radius <= 0 or max_step <= 0:
-            raise ValueError(f"radius and max_step must be > 0, got {radius!r} and {max_step!r}")
+        if not 0 < radius < np.inf or not 0 < max_step < np.inf:
+            raise ValueError(f"radius and max_step must be finite and > 0, got {radius!r} and {max_step!r}")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"Unknown render_mode {render_mode!r}; expected None or one of {self.metadata['render_modes']!r}")
         self.radius, self.max_step = float(radius), float(max_step)
