@@ -168,6 +168,15 @@ def torch_device(text: str) -> str:
     return text
 
 
+def add_device_argument(parser: argparse.ArgumentParser) -> None:
+    """
+    ``--device`` (a :func:`torch_device`, default ``auto``), as every command that builds or loads a model takes it.
+
+    :param parser: the command's parser
+    """
+    parser.add_argument("--device", default="auto", type=torch_device, help="torch device (default auto: CUDA when available)")
+
+
 def duration(text: str) -> float:
     """
     A command-line duration in seconds: a number of seconds, or one with the unit ``s``, ``m`` or ``h``
@@ -330,7 +339,7 @@ def _add_meta_test_arguments(parser: argparse.ArgumentParser, n_episodes: int | 
         parser.add_argument("--stochastic", action="store_true", help="sample actions (default: mean action)")
     parser.add_argument("--env-kwargs", nargs="*", help="key:value, e.g. velocity_range:(3,4) for the OOD test")
     parser.add_argument("--vecnormalize", default=None, help="VecNormalize stats (.pkl)")
-    parser.add_argument("--device", default="auto", type=torch_device, help="torch device (default auto: CUDA when available)")
+    add_device_argument(parser)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -372,7 +381,7 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--trial-id", type=int, default=None, help="train with this trial's hyper-parameters (its number)")
     train.add_argument("--best", action="store_true", help="train with the study's best trial's hyper-parameters")
     train.add_argument("--no-progress", action="store_true")
-    train.add_argument("--device", default="auto", type=torch_device, help="torch device (default auto: CUDA when available)")
+    add_device_argument(train)
     train.add_argument("--verbose", type=int, default=1)
     train.set_defaults(handler=_train)
 
@@ -412,7 +421,7 @@ def _parser() -> argparse.ArgumentParser:
     job.add_argument("--seed", type=int, default=0)
     job.add_argument("--log-folder", default="logs")
     job.add_argument("--eval-freq", type=int, default=50_000)
-    job.add_argument("--device", default="auto", type=torch_device, help="torch device (default auto: CUDA when available)")
+    add_device_argument(job)
     job.set_defaults(handler=_main_job)
     return parser
 

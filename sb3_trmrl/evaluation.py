@@ -355,18 +355,17 @@ def evaluate_meta(
     check_seed("seed", seed)
     tasks_env = make_eval_vec_env(env_id, n_tasks, n_episodes, split, env_kwargs, wrapper_class)
     vec_env: VecEnv = tasks_env
-    if vec_env.observation_space != model.observation_space:  # before the stats, which would only assert it
-        vec_env.close()
-        raise ValueError(
-            f"The model's observation space {model.observation_space!r} does not match {env_id!r} with "
-            f"env_kwargs={env_kwargs!r}: {vec_env.observation_space!r}. Evaluate with the env (and kwargs) it was trained on."
-        )
-    if normalization is not None:
-        try:
-            vec_env = frozen_normalization(normalization, vec_env)
-        except BaseException:
-            tasks_env.close()
-            raise
+    try:
+        if tasks_env.observation_space != model.observation_space:  # before the stats, which would only assert it
+            raise ValueError(
+                f"The model's observation space {model.observation_space!r} does not match {env_id!r} with env_kwargs="
+                f"{env_kwargs!r}: {tasks_env.observation_space!r}. Evaluate with the env (and kwargs) it was trained on."
+            )
+        if normalization is not None:
+            vec_env = frozen_normalization(normalization, tasks_env)
+    except BaseException:
+        tasks_env.close()
+        raise
     devices = [model.device.index or 0] if model.device.type == "cuda" else []
     with th.random.fork_rng(devices=devices):
         th.manual_seed(seed)

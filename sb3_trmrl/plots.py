@@ -351,20 +351,17 @@ def plot_run(folder: str | os.PathLike) -> list[Path]:
     folder = Path(folder)
     if not folder.is_dir():
         raise FileNotFoundError(f"No run folder at {str(folder)!r} (plot takes the folder, e.g. logs/trmrl/<env_id>_<seed>)")
-    if (
-        not (folder / "meta_test.json").exists()
-        and not read_progress(folder)[0].size
-        and not read_meta_eval_log(folder / META_EVAL_LOG)
-    ):
+    logged = bool(read_progress(folder)[0].size or read_meta_eval_log(folder / META_EVAL_LOG))
+    evaluation = folder / "meta_test.json"
+    if not logged and not evaluation.exists():
         raise FileNotFoundError(f"Nothing to plot in {str(folder)!r}: no progress*.csv, {META_EVAL_LOG} or meta_test.json")
     out = folder / "plots"
     out.mkdir(exist_ok=True)
     written = []
     bound = memoryless_bound_of_run(folder)
-    if read_progress(folder)[0].size or read_meta_eval_log(folder / META_EVAL_LOG):
+    if logged:
         plot_learning_curve([folder], out / "learning_curve.png", labels=[folder.parent.name], bound=bound)
         written.append(out / "learning_curve.png")
-    evaluation = folder / "meta_test.json"
     if evaluation.exists():
         with open(evaluation) as file:
             result = json.load(file)

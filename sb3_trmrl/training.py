@@ -45,7 +45,7 @@ from sb3_trmrl.checkpoints import (
 from sb3_trmrl.evaluation import EVALUATION_OWNED_KEYS, META_EVAL_LOG, check_env_id
 from sb3_trmrl.run_folders import CONFIG_FILE, RunFolderLock, claim_new_run_folder, numbered_run_folders, read_run_config
 from sb3_trmrl.schedules import GeometricDecaySchedule
-from sb3_trmrl.utils import check_choice, check_device, check_positive_int, check_seed
+from sb3_trmrl.utils import check_choice, check_device, check_env_steps, check_positive_int, check_seed
 
 __all__ = [
     "ALGOS",
@@ -367,11 +367,6 @@ def _extra_callbacks(callback: BaseCallback | list[BaseCallback] | None) -> list
     return callbacks
 
 
-def _check_positive(name: str, value: int | None) -> None:
-    if value is not None and not (isinstance(value, int) and value > 0):
-        raise ValueError(f"{name} must be a positive number of env steps, got {value!r}")
-
-
 @dataclass
 class _Start:
     """
@@ -406,7 +401,7 @@ def _resumed_run(
         saved_total = config.get("n_timesteps")
         total = n_timesteps if n_timesteps is not None else int(saved_total or float(hyperparams.get("n_timesteps", 1e6)))
         _check_sizes(hyperparams)  # overrides of the resume included
-        _check_positive("n_timesteps", total)
+        check_env_steps("n_timesteps", total)
         return _Start(Run(env_id, method, config["algo"], hyperparams, seed, folder), lock, total, checkpoint, config)
     except BaseException:
         lock.release()
@@ -417,8 +412,6 @@ def _new_run(
     base: Path, env_id: str, method: str, algo: str, seed: int, hyperparams: dict[str, Any], n_timesteps: int | None
 ) -> _Start:
     """A new run folder (``base`` or the next free ``base_<k>``), claimed, with its stale logs removed."""
-    total = n_timesteps if n_timesteps is not None else int(float(hyperparams.get("n_timesteps", 1e6)))
-    _check_positive("n_timesteps", total)
     lock = claim_new_run_folder(base, _holds_results)
     folder = lock.folder
     # an earlier attempt here saved no model: its logs (and best/ model) are stale; the lock says nobody uses them
@@ -426,6 +419,7 @@ def _new_run(
         stale.unlink(missing_ok=True)
     shutil.rmtree(folder / "best", ignore_errors=True)
     shutil.rmtree(folder / "monitor", ignore_errors=True)
+    total = n_timesteps if n_timesteps is not None else int(float(hyperparams.get("n_timesteps", 1e6)))
     return _Start(Run(env_id, method, algo, hyperparams, seed, folder), lock, total, None)
 
 
@@ -464,7 +458,7 @@ def _check_sizes(hyperparams: dict[str, Any]) -> None:
         if key in hyperparams:
             check_positive_int(key, hyperparams[key])
     if "n_timesteps" in hyperparams:
-        _check_positive("n_timesteps", int(float(hyperparams["n_timesteps"])))
+        check_env_steps("n_timesteps", int(float(hyperparams["n_timesteps"])))
 
 
 def _check_config(run: Run) -> None:
@@ -621,8 +615,9 @@ def train(
     if meta_eval_freq:
         check_positive_int("meta_eval_tasks", meta_eval_tasks)
         check_positive_int("meta_eval_episodes", meta_eval_episodes)
-    _check_positive("n_timesteps", n_timesteps)
-    _check_positive("save_freq", save_freq)
+    for name, steps in (("n_timesteps", n_timesteps), ("save_freq", save_freq)):
+        if steps is not None:  # n_timesteps None: the config's budget, checked with the config
+            check_env_steps(name, steps)
     extra_callbacks = _extra_callbacks(callback)
     if max_time_s is not None:  # before anything is built or written: a bad limit must not cost a run folder
         check_max_time(max_time_s)

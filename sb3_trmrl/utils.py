@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import torch as th
 
-__all__ = ["SPLITS", "check_choice", "check_device", "check_positive_int", "check_seed"]
+__all__ = ["SPLITS", "check_choice", "check_device", "check_env_steps", "check_positive_int", "check_seed"]
 
 #: the task splits: training distribution and fixed held-out tasks
 SPLITS = ("train", "test")
@@ -36,6 +36,17 @@ def check_positive_int(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
         raise ValueError(f"{name} must be an int >= 1, got {value!r}")
     return int(value)
+
+
+def check_env_steps(name: str, value: Any) -> None:
+    """
+    Raise a ``ValueError`` naming ``value`` when it is not a positive int number of env steps.
+
+    :param name: argument name, for the message
+    :param value: the value given
+    """
+    if not (isinstance(value, int) and value > 0):
+        raise ValueError(f"{name} must be a positive number of env steps, got {value!r}")
 
 
 def check_seed(name: str, value: Any) -> int:

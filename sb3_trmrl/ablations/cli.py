@@ -11,7 +11,7 @@ from sb3_trmrl.ablations.grid import STUDIES, AblationStudy, base_entry, study_v
 from sb3_trmrl.ablations.reports import report
 from sb3_trmrl.ablations.runner import run_points
 from sb3_trmrl.ablations.status import print_status
-from sb3_trmrl.cli import torch_device
+from sb3_trmrl.cli import add_device_argument
 from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL
 
 __all__ = ["main"]
@@ -71,7 +71,7 @@ def _parser() -> argparse.ArgumentParser:
         help="with --report: a reference meta-test score to draw (repeatable), e.g. 'memoryless MLP=-204.9'",
     )
     parser.add_argument("--status", action="store_true", help="print where each point stands; train nothing")
-    parser.add_argument("--device", default="auto", type=torch_device, help="torch device (default auto: CUDA when available)")
+    add_device_argument(parser)
     return parser
 
 

@@ -14,7 +14,7 @@ from optuna.trial import FrozenTrial
 
 from sb3_trmrl.run_folders import read_run_config
 from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, make_storage
-from sb3_trmrl.utils import check_choice, check_seed
+from sb3_trmrl.utils import check_choice, check_env_steps, check_seed
 
 __all__ = ["STUDIES", "AblationStudy", "Variant", "check_run_folders", "point_trials", "study_variants"]
 
@@ -158,10 +158,8 @@ class AblationStudy:
             raise ValueError(f"--seeds must list distinct seeds, got {self.seeds!r}")
         for seed in self.seeds:
             check_seed("--seeds", seed)
-        if not (isinstance(self.budget, int) and self.budget > 0):
-            raise ValueError(f"--budget must be a positive number of env steps, got {self.budget!r}")
-        if not (isinstance(self.save_freq, int) and self.save_freq > 0):
-            raise ValueError(f"--save-freq must be a positive number of env steps, got {self.save_freq!r}")
+        check_env_steps("--budget", self.budget)
+        check_env_steps("--save-freq", self.save_freq)
         self.log_folder = Path(self.log_folder)
         self.name = self.study_name or f"ablate-{self.study}-{self.env_id}-{self.budget}"
         #: None for the packaged ``ppo.yml``, else the first 12 hex digits of the SHA-256 of the base entry

@@ -74,11 +74,15 @@ def make_trial_env(
     :return: the env
     """
     # Validate the cheap arguments before building a possibly slow simulator.
-    check_positive_int("n_transitions", n_transitions)
-    check_positive_int("episodes_per_trial", episodes_per_trial)
-    check_choice("memory", memory, MEMORY_MODES)
-    check_choice("split", split, SPLITS)
-    check_choice("trial_end", trial_end, TRIAL_ENDS)
+    _check_window_settings(
+        {
+            "n_transitions": n_transitions,
+            "episodes_per_trial": episodes_per_trial,
+            "memory": memory,
+            "split": split,
+            "trial_end": trial_end,
+        }
+    )
     try:
         creator = load_env_creator(env_class) if isinstance(env_class, str) else env_class
     except (AttributeError, ImportError, ValueError) as error:  # a typo in "module:Class", or no colon
@@ -86,6 +90,23 @@ def make_trial_env(
     _check_env_kwargs(creator, env_kwargs)
     env: gym.Env = creator(**env_kwargs)  # type: ignore[assignment]
     return make_meta_env(env, episodes_per_trial, episode_length, n_transitions, memory, split, task_index, trial_end)
+
+
+def _check_window_settings(settings: dict[str, Any]) -> None:
+    """
+    The trial and window settings among ``settings`` (:func:`make_trial_env`'s, those given; an ``episode_length``
+    of None is no limit); other keys are the env class's.
+
+    :param settings: keyword arguments of :func:`make_trial_env`
+    """
+    for name in ("n_transitions", "episodes_per_trial"):
+        if name in settings:
+            check_positive_int(name, settings[name])
+    if settings.get("episode_length") is not None:
+        check_positive_int("episode_length", settings["episode_length"])
+    for name, allowed in (("memory", MEMORY_MODES), ("split", SPLITS), ("trial_end", TRIAL_ENDS)):
+        if name in settings:
+            check_choice(name, settings[name], allowed)
 
 
 def _check_env_kwargs(creator: Callable[..., Any], env_kwargs: dict[str, Any]) -> None:
@@ -146,14 +167,8 @@ def register_meta_task(
     :param episode_length: inner episode length
     :param kwargs: more defaults of :func:`make_trial_env` (``n_transitions``, ``memory``) or of the env class
     """
-    check_positive_int("episodes_per_trial", episodes_per_trial)
-    if episode_length is not None:
-        check_positive_int("episode_length", episode_length)
-    if "n_transitions" in kwargs:  # the window's settings fail here, not at the first gym.make
-        check_positive_int("n_transitions", kwargs["n_transitions"])
-    for name, allowed in (("memory", MEMORY_MODES), ("split", SPLITS), ("trial_end", TRIAL_ENDS)):
-        if name in kwargs:
-            check_choice(name, kwargs[name], allowed)
+    # the window's settings fail here, not at the first gym.make
+    _check_window_settings({"episodes_per_trial": episodes_per_trial, "episode_length": episode_length, **kwargs})
     kwargs = {"env_class": env_class, "episodes_per_trial": episodes_per_trial, "episode_length": episode_length, **kwargs}
     gym.register(env_id, entry_point="sb3_trmrl.envs:make_trial_env", kwargs=kwargs)
 
