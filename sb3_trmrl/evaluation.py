@@ -28,6 +28,7 @@ __all__ = [
     "MetaEvalResult",
     "MetaTestProtocol",
     "check_env_id",
+    "envs_for_model",
     "evaluate_meta",
     "frozen_normalization",
     "make_eval_vec_env",
@@ -356,13 +357,7 @@ def evaluate_meta(
     tasks_env = make_eval_vec_env(env_id, n_tasks, n_episodes, split, env_kwargs, wrapper_class)
     vec_env: VecEnv = tasks_env
     try:
-        if tasks_env.observation_space != model.observation_space:  # before the stats, which would only assert it
-            raise ValueError(
-                f"The model's observation space {model.observation_space!r} does not match {env_id!r} with env_kwargs="
-                f"{env_kwargs!r}: {tasks_env.observation_space!r}. Evaluate with the env (and kwargs) it was trained on."
-            )
-        if normalization is not None:
-            vec_env = frozen_normalization(normalization, tasks_env)
+        vec_env = envs_for_model(model, tasks_env, normalization, f"{env_id!r} with env_kwargs={env_kwargs!r}", "Evaluate")
     except BaseException:
         tasks_env.close()
         raise
@@ -441,6 +436,29 @@ def _run_trials(
     return _summarise(
         env_id, split, n_episodes, task_descriptions, final_infos, np.stack(step_rewards), features, feature_tasks
     )
+
+
+def envs_for_model(
+    model: BaseAlgorithm, vec_env: VecEnv, normalization: VecNormalize | str | None, described: str, verb: str
+) -> VecEnv:
+    """
+    ``vec_env`` for ``model``: its observation space checked against the model's first (the stats would only assert
+    it), then under the run's frozen ``normalization``, if any (:func:`frozen_normalization`).
+
+    :param model: the trained model
+    :param vec_env: the envs built for it
+    :param normalization: the training VecNormalize or the path of its stats, or None
+    :param described: how the envs were built, for the message (the id, its kwargs)
+    :param verb: what the caller does, for the message (``"Evaluate"``, ``"Record"``)
+    :return: the envs, normalised when ``normalization`` is given
+    :raises ValueError: when the spaces differ
+    """
+    if vec_env.observation_space != model.observation_space:
+        raise ValueError(
+            f"The model's observation space {model.observation_space!r} does not match {described}: "
+            f"{vec_env.observation_space!r}. {verb} with the env (and kwargs) it was trained on."
+        )
+    return vec_env if normalization is None else frozen_normalization(normalization, vec_env)
 
 
 def frozen_normalization(normalization: VecNormalize | str, vec_env: VecEnv) -> VecNormalize:

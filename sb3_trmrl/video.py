@@ -15,7 +15,7 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
-from sb3_trmrl.evaluation import EVALUATION_OWNED_KEYS, check_env_id, frozen_normalization, spread_indices, task_rollout
+from sb3_trmrl.evaluation import EVALUATION_OWNED_KEYS, check_env_id, envs_for_model, spread_indices, task_rollout
 from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int, check_seed
 
 __all__ = ["record_trial"]
@@ -94,13 +94,7 @@ def record_trial(
         tasks = env.get_wrapper_attr("task_sampler").tasks(split)
         if tasks is not None:  # a finite list: the evaluation's task_index for its `task`-th env
             env.set_wrapper_attr("task_index", spread_indices(len(tasks), n_tasks)[task])
-        if vec_env.observation_space != model.observation_space:  # before the stats, which would only assert it
-            raise ValueError(
-                f"The model's observation space {model.observation_space!r} does not match {env_id!r}: "
-                f"{vec_env.observation_space!r}. Record with the env (and kwargs) it was trained on."
-            )
-        if normalization is not None:
-            vec_env = frozen_normalization(normalization, vec_env)
+        vec_env = envs_for_model(model, vec_env, normalization, repr(env_id), "Record")
         rate = fps or int(env.metadata.get("render_fps") or 30)
         stride = math.ceil(GIF_MIN_DELAY_S * rate) if path.suffix.lower() == ".gif" else 1
         path.parent.mkdir(parents=True, exist_ok=True)
