@@ -16,8 +16,14 @@ import yaml
 
 pytest.importorskip("optuna")
 
-from sb3_trmrl.ablations import AblationStudy, point_status, run_points, study_variants
+from optuna.distributions import CategoricalDistribution
+from optuna.trial import TrialState, create_trial
+
+from sb3_trmrl.ablations import AblationStudy, point_status, report, run_points, study_variants
+from sb3_trmrl.ablations.results import PointResult, result_key, store_results
+from sb3_trmrl.ablations.runner import requeue_failed
 from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy
+from sb3_trmrl.ablations.status import print_status
 from sb3_trmrl.cli import main
 from sb3_trmrl.plots import read_progress
 from sb3_trmrl.training import CONFIG_DIR
@@ -252,3 +258,55 @@ def test_a_conf_file_is_the_base_and_its_run_folders_are_kept_apart(tmp_path, mo
     held = rf"holds a run of mine.yml \(base {saved['ablation']['base']}\), not of this grid's the packaged ppo.yml"
     with pytest.raises(SystemExit, match=held + ": give each --conf-file its own --log-folder"):
         main(command)
+
+
+def test_the_storage_alone_holds_the_finished_points(tmp_path, monkeypatch, capsys):
+    """Workers with run folders on their own disks, or a committed journal: the report needs no run folder."""
+    monkeypatch.chdir(tmp_path)
+    command = ["ablate", "heads", ENV_ID, "--values", "1", "--seeds", "0", "--budget", "1280", "--storage", "s.log"]
+    main(command)
+    study = _grid(tmp_path, ["1"], [0], 1280).open()
+    (trial,) = study.trials
+    stored = PointResult.from_dict(study.user_attrs[result_key("1", 0)])
+    assert stored.steps[-1] == 1280 and len(stored.values) == len(stored.steps) and stored.fps > 0
+    assert stored.score() == pytest.approx(trial.value)
+    main([*command, "--report", "with_folders.json"])
+    # a trial without a stored result (an older worker's) or a lost storage: the run folders are read
+    older = _grid(tmp_path, ["1"], [0], 1280, study_name="older")
+    folders_only = report(older, tmp_path / "folders_only.json")
+    # a worker stores what its storage lacks from the run folders (once)
+    assert store_results(older, older.open()) == [("1", 0)] and store_results(older, older.open()) == []
+    (tmp_path / "logs").rename(tmp_path / "elsewhere")
+    main([*command, "--report", "alone.json"])
+    with_folders, storage_only = (json.loads((tmp_path / f"{name}.json").read_text()) for name in ("with_folders", "alone"))
+    assert storage_only["variants"] == with_folders["variants"] == folders_only["variants"]
+    assert storage_only["variants"][0]["seeds"] == [0]
+    capsys.readouterr()
+    main([*command, "--status"])
+    row = capsys.readouterr().out.splitlines()[1].split()
+    assert row[:5] == ["1", "0", "complete", "1.28k", "/"] and float(row[-1]) == pytest.approx(trial.value, rel=1e-3)
+
+
+def test_points_whose_retries_are_used_up_are_queued_again(tmp_path, capsys):
+    grid = _grid(tmp_path, ["1", "2"], [0], 1280)
+    study = grid.open()
+    distributions = {"variant": CategoricalDistribution(["1", "2"]), "seed": CategoricalDistribution([0])}
+    for _ in range(4):  # a first run and its three retries, each killed
+        study.add_trial(
+            create_trial(
+                state=TrialState.FAIL,
+                params={"variant": "1", "seed": 0},
+                distributions=distributions,
+                user_attrs={"run_folder": str(grid.run_folder("1", 0))},
+            )
+        )
+    print_status(grid)
+    out = capsys.readouterr().out
+    assert "1 point failed with retries used up: a call with --retry-failed queues them again" in out
+    assert requeue_failed(grid, study) == [("1", 0)]
+    assert requeue_failed(grid, study) == [], "a queued point is not queued twice"
+    assert [row["state"] for row in point_status(grid)] == ["queued", "untried"]
+    assert run_points(grid, max_points=1) == 1
+    assert [row["state"] for row in point_status(grid)] == ["complete", "untried"]
+    with pytest.raises(SystemExit):
+        main(["ablate", "heads", ENV_ID, "--storage", str(tmp_path / "s.log"), "--retry-failed", "--status"])

@@ -61,6 +61,11 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--save-freq", type=int, default=50_000, help="checkpoint every N env steps")
     parser.add_argument("--heartbeat-interval", type=int, default=DEFAULT_HEARTBEAT_INTERVAL, help="seconds (default 60)")
     parser.add_argument("--max-points", type=int, default=None, help="run at most this many points, then stop")
+    parser.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="first queue again the points whose retries are used up (killed or failed more than 3 times)",
+    )
     parser.add_argument("--report", default=None, help="write OUT.json and OUT.png from the finished points; train nothing")
     parser.add_argument(
         "--reference",
@@ -85,6 +90,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.reference and not args.report:
         parser.error("--reference goes with --report")
+    if args.retry_failed and (args.report or args.status):
+        parser.error("--retry-failed goes with a call that trains, not with --report or --status")
     labels = [label for label, _ in args.reference]
     if len(set(labels)) != len(labels):
         parser.error(f"--reference gives a label twice: {labels!r}")
@@ -118,4 +125,4 @@ def main(argv: list[str] | None = None) -> None:
             + ", ".join(f"{v['label']} ({len(v['seeds'])} seeds)" for v in result["variants"])
         )
         return
-    run_points(grid, args.device, args.max_points)
+    run_points(grid, args.device, args.max_points, args.retry_failed)

@@ -13,7 +13,7 @@ import optuna
 from optuna.trial import FrozenTrial
 
 from sb3_trmrl.run_folders import read_run_config
-from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, make_storage
+from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, make_storage, storage_file_missing
 from sb3_trmrl.utils import check_choice, check_env_steps, check_seed
 
 __all__ = ["STUDIES", "AblationStudy", "Variant", "check_run_folders", "point_trials", "study_variants"]
@@ -187,6 +187,15 @@ class AblationStudy:
         """The run folder of one point."""
         return self.log_folder / f"{self.study}_{self.env_id}" / label / "trmrl" / f"{self.env_id}_{seed}"
 
+    def load(self) -> optuna.Study | None:
+        """The Optuna study if a worker has created it, else None; creates nothing (no storage file either)."""
+        if storage_file_missing(self.storage):  # opening it would create it
+            return None
+        try:
+            return optuna.load_study(study_name=self.name, storage=make_storage(self.storage, self.heartbeat_interval))
+        except KeyError:
+            return None
+
     def open(self) -> optuna.Study:
         """The Optuna study (created on first use); a worker with another grid for the same name is refused."""
         grid = {"study": self.study, "env_id": self.env_id, "budget": self.budget, "labels": self.labels, "seeds": self.seeds}
@@ -212,14 +221,16 @@ class AblationStudy:
 
 def point_trials(study: optuna.Study) -> dict[tuple[str, int], list[FrozenTrial]]:
     """
-    A grid study's trials by (variant, seed) point, oldest first.
+    A grid study's trials by (variant, seed) point, oldest first; a trial queued with ``enqueue_trial`` counts as
+    its fixed parameters' point.
 
     :param study: the Optuna study of an ablation grid (:meth:`AblationStudy.open`)
     """
     trials: dict[tuple[str, int], list[FrozenTrial]] = {}
     for trial in study.get_trials(deepcopy=False):
-        if "variant" in trial.params and "seed" in trial.params:
-            trials.setdefault((trial.params["variant"], trial.params["seed"]), []).append(trial)
+        params = trial.params or trial.system_attrs.get("fixed_params", {})  # a queued trial's are fixed, not yet set
+        if "variant" in params and "seed" in params:
+            trials.setdefault((params["variant"], params["seed"]), []).append(trial)
     return trials
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import torch as th
 
 from sb3_trmrl.ablations.grid import STUDIES, AblationStudy, check_run_folders
-from sb3_trmrl.run_folders import read_run_config
+from sb3_trmrl.ablations.results import curve_key, point_results
 
 __all__ = ["report"]
 
@@ -66,51 +66,32 @@ def report(
         meta-test panel and recorded in the JSON
     :return: the report
     """
-    from sb3_trmrl.evaluation import MetaEvalResult
-    from sb3_trmrl.plots import read_progress, training_seconds
-
     check_run_folders(grid)
     output = Path(output)
-    metaworld = "ML1" in grid.env_id or "ML45" in grid.env_id
-    key = "rollout/success_rate" if metaworld else "rollout/ep_rew_mean"
-    finished: dict[str, list[tuple[int, tuple[np.ndarray, np.ndarray], float]]] = {}
-    copies: dict[str, dict[int, str]] = {}
-    seconds: dict[str, list[float | None]] = {}
-    for variant in grid.variants:
-        for seed in grid.seeds:
-            folder = grid.run_folder(variant.label, seed)
-            if not (folder / "model.zip").exists() or not (folder / "meta_test.json").exists():
-                continue
-            curve = read_progress(folder, key)
-            if not len(curve[0]):
-                continue
-            final = MetaEvalResult.from_dict(json.loads((folder / "meta_test.json").read_text()))
-            finished.setdefault(variant.label, []).append((seed, curve, round(final.score(), 6)))
-            seconds.setdefault(variant.label, []).append(training_seconds(folder))
-            source = read_run_config(folder).get("same_run_as")
-            if source:
-                copies.setdefault(variant.label, {})[seed] = source
+    key = curve_key(grid.env_id)
+    metaworld = key == "rollout/success_rate"
+    results = point_results(grid, grid.load())
     # one grid of env steps for every line, from the first step that every run has logged (its first update)
-    first = max([int(curve[0][0]) for points in finished.values() for _, curve, _ in points], default=grid.budget)
+    first = max([result.steps[0] for result in results.values()], default=grid.budget)
     steps = np.unique(np.linspace(first, grid.budget, n_points).round().astype(int))
     variants = []
     for variant in grid.variants:
-        points = finished.get(variant.label, [])
-        curves = [np.interp(steps, *curve).round(6) for _, curve, _ in points]
-        finals = [final for _, _, final in points]
+        points = {seed: results[variant.label, seed] for seed in grid.seeds if (variant.label, seed) in results}
+        curves = [np.interp(steps, point.steps, point.values).round(6) for point in points.values()]
+        finals = [round(point.score(), 6) for point in points.values()]
         ends = [round(float(curve[steps >= 0.9 * grid.budget].mean()), 6) for curve in curves]
         variants.append(
             {
                 "label": variant.label,
                 "params": variant.params(),
-                "seeds": [seed for seed, _, _ in points],
+                "seeds": list(points),
                 "steps": steps.tolist(),
                 "curves": [curve.tolist() for curve in curves],
                 "final": finals,
                 "end_of_training": ends,
                 "summary": {"final": _mean_and_interval(finals), "end_of_training": _mean_and_interval(ends)},
-                "same_run_as": copies.get(variant.label, {}),
-                "train_seconds": seconds.get(variant.label, []),
+                "same_run_as": {seed: point.same_run_as for seed, point in points.items() if point.same_run_as},
+                "train_seconds": [point.train_seconds for point in points.values()],
             }
         )
     result = {

@@ -9,10 +9,11 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_trmrl.ablations.grid import AblationStudy, check_run_folders, point_trials
+from sb3_trmrl.ablations.results import store_results
 from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy, same_finished_run
 from sb3_trmrl.studies import fail_stale_trials, record_worker, retry_callback
 
-__all__ = ["run_points"]
+__all__ = ["requeue_failed", "run_points"]
 
 
 def _point_states(study: optuna.Study) -> dict[tuple[str, int], list[TrialState]]:
@@ -92,6 +93,7 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
         result = evaluate_meta(model, grid.env_id, **META_TEST_PROTOCOLS["paper"].kwargs(), **run.meta_test_kwargs())
         result.save(result_path)
     score = MetaEvalResult.from_dict(json.loads(result_path.read_text())).score()
+    store_results(grid, trial.study)  # the storage keeps the point's results: a report anywhere needs no run folder
     print(f"{name}: held-out meta-test {score:.4g} ({time.monotonic() - started:.0f} s)", flush=True)
     return score
 
@@ -102,7 +104,36 @@ def _retry_failed(study: optuna.Study, trial: FrozenTrial) -> None:
         retry_callback()(study, trial)
 
 
-def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None = None) -> int:
+#: a point with a trial in one of these states is done, running or queued: nothing to queue again
+_LIVE = (TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)
+
+
+def requeue_failed(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, int]]:
+    """
+    Queue again each point of the grid whose retries are used up (every trial of it failed: killed or raising more
+    than ``studies.MAX_RETRY`` times), with its parameters and user attributes and a new count of retries: a point
+    with checkpoints resumes from the newest.
+
+    :param grid: the ablation grid
+    :param study: its Optuna study
+    :return: the points queued again
+    """
+    queued = []
+    for (label, seed), trials in point_trials(study).items():
+        failed = [trial for trial in trials if trial.state == TrialState.FAIL]
+        if label not in grid.labels or seed not in grid.seeds or not failed or any(t.state in _LIVE for t in trials):
+            continue
+        last = failed[-1]
+        study.add_trial(
+            optuna.trial.create_trial(
+                state=TrialState.WAITING, params=last.params, distributions=last.distributions, user_attrs=last.user_attrs
+            )
+        )
+        queued.append((label, seed))
+    return queued
+
+
+def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None = None, retry_failed: bool = False) -> int:
     """
     Work through the grid's unfinished points until none is left (or ``max_points`` were run): queued retries of
     killed or failed points first, then untried points (Optuna's ``GridSampler`` picks them).
@@ -110,10 +141,16 @@ def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None
     :param grid: the ablation grid
     :param device: torch device
     :param max_points: stop after this many points (None: until the grid is done)
+    :param retry_failed: first queue again the points whose retries are used up (:func:`requeue_failed`)
     :return: the number of points this call ran
     """
     check_run_folders(grid)
     study = grid.open()
+    store_results(grid, study)  # points that finished before results were stored
+    if retry_failed:
+        fail_stale_trials(study)  # a dead worker's point with retries left is queued by its retry callback
+        for label, seed in requeue_failed(grid, study):
+            print(f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}: queued again", flush=True)
     done = 0
     while max_points is None or done < max_points:
         fail_stale_trials(study)  # a dead worker's point is queued again before the grid is read

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import json
 import os
 import socket
 from typing import Any
 
 import numpy as np
-import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_trmrl.ablations.grid import AblationStudy, point_trials
-from sb3_trmrl.studies import make_storage, storage_file_missing
+from sb3_trmrl.ablations.results import point_results
 
 __all__ = ["point_status", "print_status", "seconds_left"]
 
@@ -45,42 +43,39 @@ def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
     :return: one dict per point, in grid order
     :raises ValueError: when the storage holds no such study (the status creates nothing)
     """
-    from sb3_trmrl.evaluation import MetaEvalResult
     from sb3_trmrl.plots import read_progress
 
-    missing = ValueError(
-        f"No study {grid.name!r} in {grid.storage!r}: no worker has started this grid (same study, env and --budget)"
-    )
-    if storage_file_missing(grid.storage):  # opening it would create it
-        raise missing
-    try:
-        study = optuna.load_study(study_name=grid.name, storage=make_storage(grid.storage, grid.heartbeat_interval))
-    except KeyError:
-        raise missing from None
+    study = grid.load()
+    if study is None:
+        raise ValueError(
+            f"No study {grid.name!r} in {grid.storage!r}: no worker has started this grid (same study, env and --budget)"
+        )
     trials = point_trials(study)
+    finished = point_results(grid, study)
     names = {TrialState.COMPLETE: "complete", TrialState.RUNNING: "running", TrialState.WAITING: "queued"}
     rows = []
     for label in grid.labels:
         for seed in grid.seeds:
-            folder = grid.run_folder(label, seed)
             history = trials.get((label, seed), [])
             latest = max(history, key=lambda trial: (_STATE_RANK.get(trial.state, 0), trial.number), default=None)
             state = "untried" if latest is None else names.get(latest.state, "failed")
             if latest is not None and latest.state == TrialState.RUNNING and _worker_alive(latest) is False:
                 state = "running, worker dead"
-            steps, fps = read_progress(folder, "time/fps")
-            result = folder / "meta_test.json"
+            result = finished.get((label, seed))
+            if result is not None:  # a finished point: what the storage (or its folder) keeps
+                done, fps = result.steps[-1], result.fps
+            else:  # a point on its way: what its run folder on this machine has logged
+                logged, speeds = read_progress(grid.run_folder(label, seed), "time/fps")
+                done, fps = (int(logged[-1]), float(speeds[-1])) if len(logged) else (0, None)
             rows.append(
                 {
                     "variant": label,
                     "seed": seed,
                     "state": state,
-                    "steps": int(steps[-1]) if len(steps) else 0,
-                    "fps": float(fps[-1]) if len(fps) else None,
+                    "steps": done,
+                    "fps": fps,
                     "worker": f"{latest.user_attrs.get('host')}:{latest.user_attrs.get('pid')}" if latest else None,
-                    "meta_test": (
-                        MetaEvalResult.from_dict(json.loads(result.read_text())).score() if result.exists() else None
-                    ),
+                    "meta_test": None if result is None else result.score(),
                 }
             )
     return rows
@@ -111,6 +106,9 @@ def print_status(grid: AblationStudy) -> None:
         hours += f" (variant{'s' * (len(untimed) > 1)} {', '.join(untimed)} at the others' mean speed)"
     done = sum(row["state"] == "complete" for row in rows)
     print(f"{done} of {len(rows)} points complete; {format_env_steps(left)} env steps left{hours}")
+    failed = sum(row["state"] == "failed" for row in rows)
+    if failed:
+        print(f"{failed} point{'s' * (failed > 1)} failed with retries used up: a call with --retry-failed queues them again")
 
 
 def seconds_left(rows: list[dict[str, Any]], budget: int) -> float | None:

@@ -1,0 +1,155 @@
+"""A finished point's results as its study keeps them: a report or status on any machine sees every machine's points.
+
+A worker records each point it finishes as a user attribute of the grid's study (:func:`result_key`): the training
+curve, the held-out meta-test, the training time and speed, and the source of a copied run. The storage then holds the
+whole study, so the report needs no run folder: the workers of a shared grid may keep theirs on their own disks, and a
+committed journal file rebuilds its report on a clean clone. A worker also stores the results of finished points that
+its storage lacks (points finished before results were stored) from their run folders.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import optuna
+
+from sb3_trmrl.ablations.grid import AblationStudy
+
+__all__ = ["PointResult", "curve_key", "point_results", "result_key", "store_results"]
+
+
+def result_key(label: str, seed: int) -> str:
+    """
+    The study's user attribute that holds a finished point's :class:`PointResult`.
+
+    >>> result_key("12", 0)
+    'result 12 seed 0'
+    """
+    return f"result {label} seed {seed}"
+
+
+def curve_key(env_id: str) -> str:
+    """
+    The logged quantity that an ablation's curves plot: the training success rate on MetaWorld ids, else the training
+    return per trial.
+
+    >>> curve_key("TrMRL-ML1-Reach-Fresh-v0"), curve_key("TrMRL-HalfCheetahVel-v0")
+    ('rollout/success_rate', 'rollout/ep_rew_mean')
+
+    :param env_id: the grid's env id
+    """
+    return "rollout/success_rate" if "ML1" in env_id or "ML45" in env_id else "rollout/ep_rew_mean"
+
+
+@dataclass(frozen=True)
+class PointResult:
+    """
+    What a report and the status need of one finished point.
+
+    :param steps: env steps of the training curve
+    :param values: the curve (:func:`curve_key`) at those steps
+    :param meta_test: the held-out meta-test, as ``meta_test.json`` holds it (:class:`~sb3_trmrl.evaluation.MetaEvalResult`)
+    :param train_seconds: wall seconds of training, summed over resumed segments (None when none was logged)
+    :param fps: the last logged training speed (env steps per second)
+    :param same_run_as: for a copy of another study's run, that run's folder relative to the log folder
+    """
+
+    steps: list[int]
+    values: list[float]
+    meta_test: dict[str, Any]
+    train_seconds: float | None = None
+    fps: float | None = None
+    same_run_as: str | None = None
+
+    def score(self) -> float:
+        """The held-out meta-test's score (mean over its episodes)."""
+        from sb3_trmrl.evaluation import MetaEvalResult
+
+        return MetaEvalResult.from_dict(self.meta_test).score()
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> PointResult:
+        """
+        :raises ValueError: naming the keys that ``data`` lacks
+        """
+        missing = sorted({"steps", "values", "meta_test"} - set(data))
+        if missing:
+            raise ValueError(f"A point's stored result lacks {missing!r}: it holds {sorted(data)!r}")
+        return cls(**{key: data[key] for key in cls.__dataclass_fields__ if key in data})
+
+    @classmethod
+    def from_run_folder(cls, folder: str | os.PathLike, env_id: str) -> PointResult | None:
+        """
+        A finished run folder's result (None before its model, its meta-test and a first curve point exist).
+
+        :param folder: the point's run folder
+        :param env_id: the grid's env id (it picks the curve)
+        """
+        from sb3_trmrl.plots import read_progress, training_seconds
+        from sb3_trmrl.run_folders import read_run_config
+
+        folder = Path(folder)
+        if not (folder / "model.zip").exists() or not (folder / "meta_test.json").exists():
+            return None
+        steps, values = read_progress(folder, curve_key(env_id))
+        keep = [index for index, value in enumerate(values) if math.isfinite(value)]
+        if not keep:
+            return None
+        _, fps = read_progress(folder, "time/fps")
+        return cls(
+            steps=[int(steps[index]) for index in keep],
+            values=[round(float(values[index]), 6) for index in keep],
+            meta_test=json.loads((folder / "meta_test.json").read_text()),
+            train_seconds=training_seconds(folder),
+            fps=float(fps[-1]) if len(fps) else None,
+            same_run_as=read_run_config(folder).get("same_run_as") or None,
+        )
+
+
+def point_results(grid: AblationStudy, study: optuna.Study | None) -> dict[tuple[str, int], PointResult]:
+    """
+    The finished points of a grid: each point's result as its study stores it, else as its run folder holds it (a
+    point finished before results were stored, a grid whose storage was lost).
+
+    :param grid: the ablation grid
+    :param study: its Optuna study (None: the run folders only)
+    :return: (variant, seed) -> result, for the finished points only
+    """
+    stored = {} if study is None else study.user_attrs
+    results = {}
+    for label in grid.labels:
+        for seed in grid.seeds:
+            data = stored.get(result_key(label, seed))
+            if data is not None:
+                results[label, seed] = PointResult.from_dict(data)
+            elif (result := PointResult.from_run_folder(grid.run_folder(label, seed), grid.env_id)) is not None:
+                results[label, seed] = result
+    return results
+
+
+def store_results(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, int]]:
+    """
+    Store in the study the result of each finished point whose run folder holds one and the study not yet.
+
+    :param grid: the ablation grid
+    :param study: its Optuna study
+    :return: the points stored
+    """
+    stored = []
+    for label in grid.labels:
+        for seed in grid.seeds:
+            if result_key(label, seed) in study.user_attrs:
+                continue
+            result = PointResult.from_run_folder(grid.run_folder(label, seed), grid.env_id)
+            if result is not None:
+                study.set_user_attr(result_key(label, seed), result.to_dict())
+                stored.append((label, seed))
+    return stored
