@@ -310,3 +310,17 @@ def test_points_whose_retries_are_used_up_are_queued_again(tmp_path, capsys):
     assert [row["state"] for row in point_status(grid)] == ["complete", "untried"]
     with pytest.raises(SystemExit):
         main(["ablate", "heads", ENV_ID, "--storage", str(tmp_path / "s.log"), "--retry-failed", "--status"])
+
+
+def test_machines_with_their_own_run_folders_share_a_grid_on_postgresql(tmp_path, postgres):
+    """Two workers, each with its run folders on its own disk, and a third machine that writes the report."""
+    machines = [tmp_path / name for name in ("a", "b", "c")]
+    grids = [
+        AblationStudy("heads", ENV_ID, study_variants("heads", ["1", "2"]), [0], 1280, postgres, machine, 640)
+        for machine in machines
+    ]
+    assert run_points(grids[0], max_points=1) == run_points(grids[1], max_points=1) == 1
+    assert [row["state"] for row in point_status(grids[2])] == ["complete", "complete"]
+    result = report(grids[2], tmp_path / "r.json")
+    assert [variant["seeds"] for variant in result["variants"]] == [[0], [0]]
+    assert not machines[2].exists(), "the report needs no run folder"

@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import os
-import shutil
 import signal
 import socket
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -77,37 +75,6 @@ def test_a_killed_workers_trial_is_rerun_journal(tmp_path):
 
 def test_a_killed_workers_trial_is_rerun_sqlite(tmp_path):
     _check_retry(f"sqlite:///{tmp_path / 'study.db'}")
-
-
-@pytest.fixture
-def postgres():
-    """A throwaway PostgreSQL cluster on a free port (as user postgres when run as root), stopped and removed afterwards."""
-    pytest.importorskip("psycopg2")
-    binaries = Path("/usr/lib/postgresql/15/bin")
-    as_root = os.geteuid() == 0
-    if not (binaries / "initdb").exists() or (as_root and shutil.which("runuser") is None):
-        pytest.skip("PostgreSQL 15 is not installed")
-    home = Path(tempfile.mkdtemp(prefix="sb3-trmrl-pg-"))  # outside pytest's root-only tmp_path
-    prefix = ["runuser", "-u", "postgres", "--"] if as_root else []
-    if as_root:
-        shutil.chown(home, "postgres")
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-    data = home / "data"
-    pg_ctl = [*prefix, str(binaries / "pg_ctl"), "-D", str(data)]
-    try:
-        subprocess.run(
-            [*prefix, str(binaries / "initdb"), "-D", str(data), "-A", "trust", "-U", "trmrl"], check=True, capture_output=True
-        )
-        options = f"-p {port} -k {home} -c listen_addresses=127.0.0.1"
-        subprocess.run([*pg_ctl, "-o", options, "-l", str(home / "log"), "-w", "start"], check=True, capture_output=True)
-        createdb = [*prefix, str(binaries / "createdb"), "-h", "127.0.0.1", "-p", str(port), "-U", "trmrl", "studies"]
-        subprocess.run(createdb, check=True, capture_output=True)
-        yield f"postgresql://trmrl@127.0.0.1:{port}/studies"
-    finally:
-        subprocess.run([*pg_ctl, "-m", "immediate", "stop"], capture_output=True)
-        shutil.rmtree(home, ignore_errors=True)
 
 
 def test_a_killed_workers_trial_is_rerun_postgresql(postgres):
