@@ -150,13 +150,21 @@ class ProgressLineCallback(BaseCallback):
         self._start = time.monotonic()
         self._start_steps = self._printed = self._collected = self.model.num_timesteps
 
+    def speed(self, steps: int) -> float | None:
+        """
+        :param steps: the env steps done
+        :return: this ``learn`` call's env steps per second up to them, now (None at its start)
+        """
+        seconds = time.monotonic() - self._start
+        return (steps - self._start_steps) / seconds if seconds > 0 else None
+
     def line(self, steps: int) -> str:
         """
         :param steps: the env steps done
         :return: the progress line for them, now
         """
-        seconds = time.monotonic() - self._start
-        rate = f", {(steps - self._start_steps) / seconds:.0f} steps/s" if seconds > 0 else ""
+        speed = self.speed(steps)
+        rate = "" if speed is None else f", {speed:.0f} steps/s"
         returns = [info["r"] for info in self.model.ep_info_buffer or []]
         score = f", rollout/ep_rew_mean {safe_mean(returns):.1f}" if returns else ""
         return f"{self.prefix}{steps} of {self.total} env steps ({100 * steps / self.total:.0f} %){rate}{score}"

@@ -20,7 +20,7 @@ from optuna.distributions import CategoricalDistribution
 from optuna.trial import TrialState, create_trial
 
 from sb3_trmrl.ablations import AblationStudy, point_status, report, run_points, study_variants
-from sb3_trmrl.ablations.results import PointResult, result_key, store_results
+from sb3_trmrl.ablations.results import PROGRESS_ATTR, PointResult, result_key, store_results
 from sb3_trmrl.ablations.runner import requeue_failed
 from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy
 from sb3_trmrl.ablations.status import print_status
@@ -270,6 +270,7 @@ def test_the_storage_alone_holds_the_finished_points(tmp_path, monkeypatch, caps
     stored = PointResult.from_dict(study.user_attrs[result_key("1", 0)])
     assert stored.steps[-1] == 1280 and len(stored.values) == len(stored.steps) and stored.fps > 0
     assert stored.score() == pytest.approx(trial.value)
+    assert trial.user_attrs[PROGRESS_ATTR]["steps"] == 1280 and trial.user_attrs[PROGRESS_ATTR]["fps"] > 0
     main([*command, "--report", "with_folders.json"])
     # a trial without a stored result (an older worker's) or a lost storage: the run folders are read
     older = _grid(tmp_path, ["1"], [0], 1280, study_name="older")
@@ -324,3 +325,18 @@ def test_machines_with_their_own_run_folders_share_a_grid_on_postgresql(tmp_path
     result = report(grids[2], tmp_path / "r.json")
     assert [variant["seeds"] for variant in result["variants"]] == [[0], [0]]
     assert not machines[2].exists(), "the report needs no run folder"
+
+
+def test_the_status_shows_a_point_running_on_another_machine(tmp_path):
+    grid = _grid(tmp_path, ["1"], [0], 1280)
+    distributions = {"variant": CategoricalDistribution(["1"]), "seed": CategoricalDistribution([0])}
+    grid.open().add_trial(
+        create_trial(
+            state=TrialState.RUNNING,
+            params={"variant": "1", "seed": 0},
+            distributions=distributions,
+            user_attrs={"host": "elsewhere", "pid": 1, PROGRESS_ATTR: {"steps": 640, "fps": 123.0}},
+        )
+    )
+    (row,) = point_status(grid)
+    assert (row["state"], row["steps"], row["fps"], row["worker"]) == ("running", 640, 123.0, "elsewhere:1")

@@ -3,8 +3,10 @@
 A worker records each point it finishes as a user attribute of the grid's study (:func:`result_key`): the training
 curve, the held-out meta-test, the training time and speed, and the source of a copied run. The storage then holds the
 whole study, so the report needs no run folder: the workers of a shared grid may keep theirs on their own disks, and a
-committed journal file rebuilds its report on a clean clone. A worker also stores the results of finished points that
-its storage lacks (points finished before results were stored) from their run folders.
+committed journal file rebuilds its report on a clean clone. While a point trains, its trial records each progress
+line's env steps and speed (:data:`PROGRESS_ATTR`), which ``--status`` shows for points on other machines. A worker
+also stores the results of finished points that its storage lacks (points finished before results were stored) from
+their run folders.
 """
 
 from __future__ import annotations
@@ -20,7 +22,10 @@ import optuna
 
 from sb3_trmrl.ablations.grid import AblationStudy
 
-__all__ = ["PointResult", "curve_key", "point_results", "result_key", "store_results"]
+__all__ = ["PROGRESS_ATTR", "PointResult", "curve_key", "point_results", "result_key", "store_results"]
+
+#: the user attribute of a point's running trial with its last progress line's env steps and speed
+PROGRESS_ATTR = "progress"
 
 
 def result_key(label: str, seed: int) -> str:

@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import json
 import time
+from typing import TYPE_CHECKING
 
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_trmrl.ablations.grid import AblationStudy, check_run_folders, point_trials
-from sb3_trmrl.ablations.results import store_results
+from sb3_trmrl.ablations.results import PROGRESS_ATTR, store_results
 from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy, same_finished_run
 from sb3_trmrl.studies import fail_stale_trials, record_worker, retry_callback
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.callbacks import BaseCallback
 
 __all__ = ["requeue_failed", "run_points"]
 
@@ -25,12 +29,23 @@ def _untried_points(grid: AblationStudy, study: optuna.Study) -> list[tuple[str,
     return [(label, seed) for label in grid.labels for seed in grid.seeds if (label, seed) not in states]
 
 
+def _progress_callback(trial: optuna.Trial, every: int, total: int, prefix: str) -> BaseCallback:
+    """The point's progress lines, each also recorded on its trial, so that ``--status`` on any machine shows it."""
+    from sb3_trmrl.callbacks import ProgressLineCallback
+
+    class PointProgress(ProgressLineCallback):
+        def _print(self, steps: int) -> None:
+            super()._print(steps)
+            trial.set_user_attr(PROGRESS_ATTR, {"steps": steps, "fps": self.speed(steps)})
+
+    return PointProgress(every, total, prefix)
+
+
 def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float:
     """
     One point: train (or resume) its run, meta-test its final model under the paper's protocol; the trial's value.
     A point that trains what a finished point of another study trained is a copy of that run.
     """
-    from sb3_trmrl.callbacks import ProgressLineCallback
     from sb3_trmrl.checkpoints import find_checkpoints
     from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalResult, evaluate_meta
     from sb3_trmrl.run_folders import RunFolderLock
@@ -84,7 +99,7 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
                 verbose=0,
                 overrides=overrides if not checkpoints else None,
                 extra_config=record,
-                callback=ProgressLineCallback(grid.save_freq, grid.budget, prefix=f"{name}: "),
+                callback=_progress_callback(trial, grid.save_freq, grid.budget, f"{name}: "),
             )
     result_path = folder / "meta_test.json"
     if not result_path.exists():

@@ -10,7 +10,7 @@ import numpy as np
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_trmrl.ablations.grid import AblationStudy, point_trials
-from sb3_trmrl.ablations.results import point_results
+from sb3_trmrl.ablations.results import PROGRESS_ATTR, point_results
 
 __all__ = ["point_status", "print_status", "seconds_left"]
 
@@ -64,9 +64,13 @@ def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
             result = finished.get((label, seed))
             if result is not None:  # a finished point: what the storage (or its folder) keeps
                 done, fps = result.steps[-1], result.fps
-            else:  # a point on its way: what its run folder on this machine has logged
+            else:  # a point on its way: what its run folder on this machine has logged, else its worker's last line
                 logged, speeds = read_progress(grid.run_folder(label, seed), "time/fps")
-                done, fps = (int(logged[-1]), float(speeds[-1])) if len(logged) else (0, None)
+                line = latest.user_attrs.get(PROGRESS_ATTR, {}) if latest is not None else {}
+                if len(logged):
+                    done, fps = int(logged[-1]), float(speeds[-1])
+                else:
+                    done, fps = int(line.get("steps", 0)), line.get("fps")
             rows.append(
                 {
                     "variant": label,
