@@ -47,7 +47,8 @@ _HEARTBEAT_ATTR = "heartbeat"
 class HeartbeatJournalStorage(JournalStorage, BaseHeartbeat):
     """
     Optuna's journal-file storage with heartbeats (Optuna supports them on RDB storages only): each heartbeat is the
-    trial's ``heartbeat`` system attribute (wall-clock seconds), a RUNNING trial without one counts from its start.
+    trial's ``heartbeat`` system attribute (wall-clock seconds); a RUNNING trial counts from its start until it beats
+    (a retried trial's copied attribute is its dead predecessor's beat).
 
     :param path: the journal file (one machine, or a file system that all workers share)
     :param heartbeat_interval: seconds between heartbeats
@@ -77,10 +78,12 @@ class HeartbeatJournalStorage(JournalStorage, BaseHeartbeat):
         now = time.time()
         stale = []
         for trial in self.get_all_trials(study_id, deepcopy=False, states=(TrialState.RUNNING,)):
-            beat = trial.system_attrs.get(_HEARTBEAT_ATTR)
-            if beat is None and trial.datetime_start is not None:
-                beat = trial.datetime_start.timestamp()
-            if beat is not None and now - float(beat) > self._grace_period:
+            # a retried trial inherits its dead predecessor's last beat: its own start counts until it beats
+            beats = [float(trial.system_attrs.get(_HEARTBEAT_ATTR, 0.0))]
+            if trial.datetime_start is not None:
+                beats.append(trial.datetime_start.timestamp())
+            beat = max(beats) or None
+            if beat is not None and now - beat > self._grace_period:
                 stale.append(trial._trial_id)
         return stale
 

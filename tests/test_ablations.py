@@ -20,7 +20,7 @@ from optuna.distributions import CategoricalDistribution
 from optuna.trial import TrialState, create_trial
 
 from sb3_trmrl.ablations import AblationStudy, point_status, report, run_points, study_variants
-from sb3_trmrl.ablations.results import PROGRESS_ATTR, PointResult, result_key, store_results
+from sb3_trmrl.ablations.results import PROGRESS_ATTR, PointResult, point_results, result_key, store_results
 from sb3_trmrl.ablations.runner import requeue_failed
 from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy
 from sb3_trmrl.ablations.status import print_status
@@ -231,6 +231,12 @@ def test_another_grid_under_the_same_name_is_refused(tmp_path):
             str(tmp_path / "s.log"),
             study_name="ablate-heads-TrMRL-PointGoal-v0-640",
         ).open()
+    # a reader may name part of the grid, not another grid
+    assert _grid(tmp_path, ["1"], [0], 640).load() is not None
+    with pytest.raises(ValueError, match=r"holds another grid"):
+        _grid(tmp_path, ["1"], [0], 1280, study_name="ablate-heads-TrMRL-PointGoal-v0-640").load()
+    with pytest.raises(ValueError, match=r"holds another grid"):
+        _grid(tmp_path, ["1", "2"], [0], 640).load()
 
 
 def test_the_python_example_of_the_docs_runs(tmp_path, monkeypatch):
@@ -277,6 +283,20 @@ def test_the_storage_alone_holds_the_finished_points(tmp_path, monkeypatch, caps
     folders_only = report(older, tmp_path / "folders_only.json")
     # a worker stores what its storage lacks from the run folders (once)
     assert store_results(older, older.open()) == [("1", 0)] and store_results(older, older.open()) == []
+    # a run folder is the run: a meta-test written again counts, and the next worker stores it
+    folder = tmp_path / "logs" / "ablations" / f"heads_{ENV_ID}" / "1" / "trmrl" / f"{ENV_ID}_0"
+    original = (folder / "meta_test.json").read_text()
+    meta_test = json.loads(original)
+    meta_test["returns_per_episode"] = [value + 1.0 for value in meta_test["returns_per_episode"]]
+    (folder / "meta_test.json").write_text(json.dumps(meta_test))
+    grid = _grid(tmp_path, ["1"], [0], 1280)
+    assert point_results(grid, grid.load())["1", 0].score() == pytest.approx(trial.value + 1.0)
+    assert store_results(grid, grid.open()) == [("1", 0)] and store_results(grid, grid.open()) == []
+    (folder / "meta_test.json").write_text("{")  # a damaged folder: the stored result stands in, with a warning
+    assert point_results(grid, grid.load())["1", 0].score() == pytest.approx(trial.value + 1.0)
+    assert "holds no readable result" in capsys.readouterr().out
+    (folder / "meta_test.json").write_text(original)
+    assert store_results(grid, grid.open()) == [("1", 0)]
     (tmp_path / "logs").rename(tmp_path / "elsewhere")
     main([*command, "--report", "alone.json"])
     with_folders, storage_only = (json.loads((tmp_path / f"{name}.json").read_text()) for name in ("with_folders", "alone"))
@@ -307,10 +327,15 @@ def test_points_whose_retries_are_used_up_are_queued_again(tmp_path, capsys):
     assert requeue_failed(grid, study) == [("1", 0)]
     assert requeue_failed(grid, study) == [], "a queued point is not queued twice"
     assert [row["state"] for row in point_status(grid)] == ["queued", "untried"]
-    assert run_points(grid, max_points=1) == 1
-    assert [row["state"] for row in point_status(grid)] == ["complete", "untried"]
-    with pytest.raises(SystemExit):
+    assert run_points(grid) == 2  # the queued point, then the untried one: each once
+    assert [row["state"] for row in point_status(grid)] == ["complete", "complete"]
+    complete = [trial.params for trial in grid.open().trials if trial.state == TrialState.COMPLETE]
+    assert sorted(params["variant"] for params in complete) == ["1", "2"]
+    assert run_points(grid, retry_failed=True) == 0, "a finished point is not queued again"
+    capsys.readouterr()
+    with pytest.raises(SystemExit, match="2"):  # argparse's usage error
         main(["ablate", "heads", ENV_ID, "--storage", str(tmp_path / "s.log"), "--retry-failed", "--status"])
+    assert "--retry-failed goes with a call that trains, not with --report or --status" in capsys.readouterr().err
 
 
 def test_machines_with_their_own_run_folders_share_a_grid_on_postgresql(tmp_path, postgres):
@@ -324,7 +349,10 @@ def test_machines_with_their_own_run_folders_share_a_grid_on_postgresql(tmp_path
     assert [row["state"] for row in point_status(grids[2])] == ["complete", "complete"]
     result = report(grids[2], tmp_path / "r.json")
     assert [variant["seeds"] for variant in result["variants"]] == [[0], [0]]
-    assert not machines[2].exists(), "the report needs no run folder"
+    # a queued retry of a point finished elsewhere takes its stored result instead of training it again
+    grids[2].open().enqueue_trial({"variant": "1", "seed": 0})
+    assert run_points(grids[2]) == 1
+    assert not machines[2].exists(), "the report and the retry need no run folder"
 
 
 def test_the_status_shows_a_point_running_on_another_machine(tmp_path):

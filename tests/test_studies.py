@@ -133,3 +133,14 @@ def test_zoo_trial_id_reads_a_trmrl_study(tmp_path):
     saved = yaml.load(next((tmp_path / "logs").rglob("config.yml")).read_text(), Loader=yaml.UnsafeLoader)
     entries = dict(saved)
     assert entries["batch_size"] == 40 and "d_model" in str(entries["policy_kwargs"])
+
+
+def test_a_retried_trial_counts_from_its_own_start_until_it_beats(tmp_path):
+    """Optuna's retry copies the dead trial's system attributes, its last heartbeat among them."""
+    storage = HeartbeatJournalStorage(tmp_path / "s.log", heartbeat_interval=1, grace_period=2)
+    study = optuna.create_study(storage=storage)
+    old_beat = time.time() - 100
+    study.add_trial(optuna.trial.create_trial(state=TrialState.RUNNING, system_attrs={"heartbeat": old_beat}))
+    assert storage._get_stale_trial_ids(study._study_id) == []
+    storage.record_heartbeat(study.trials[0]._trial_id)
+    assert storage._get_stale_trial_ids(study._study_id) == []

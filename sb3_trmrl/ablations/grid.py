@@ -187,20 +187,39 @@ class AblationStudy:
         """The run folder of one point."""
         return self.log_folder / f"{self.study}_{self.env_id}" / label / "trmrl" / f"{self.env_id}_{seed}"
 
-    def load(self) -> optuna.Study | None:
-        """The Optuna study if a worker has created it, else None; creates nothing (no storage file either)."""
-        if storage_file_missing(self.storage):  # opening it would create it
-            return None
-        try:
-            return optuna.load_study(study_name=self.name, storage=make_storage(self.storage, self.heartbeat_interval))
-        except KeyError:
-            return None
-
-    def open(self) -> optuna.Study:
-        """The Optuna study (created on first use); a worker with another grid for the same name is refused."""
+    def _grid_record(self) -> dict[str, Any]:
+        """What the study records of its grid (its ``grid`` user attribute)."""
         grid = {"study": self.study, "env_id": self.env_id, "budget": self.budget, "labels": self.labels, "seeds": self.seeds}
         if self.base_id is not None:  # grids on the packaged ppo.yml record no base (as before --conf-file existed)
             grid["base"] = self.base_id
+        return grid
+
+    def load(self) -> optuna.Study | None:
+        """
+        The Optuna study if a worker has created it, else None; creates no study and no journal file (an empty
+        database gets Optuna's tables). A reader may name a part of the grid (fewer variants or seeds).
+
+        :raises ValueError: when the study holds a grid of another study, env, budget or base, or lacks a variant or
+            seed of this one
+        """
+        if storage_file_missing(self.storage):  # opening it would create it
+            return None
+        try:
+            study = optuna.load_study(study_name=self.name, storage=make_storage(self.storage, self.heartbeat_interval))
+        except KeyError:
+            return None
+        saved, wanted = study.user_attrs.get("grid"), self._grid_record()
+        if saved is not None:
+            same = all(saved.get(key) == wanted.get(key) for key in ("study", "env_id", "budget", "base"))
+            if not same or not (set(self.labels) <= set(saved["labels"]) and set(self.seeds) <= set(saved["seeds"])):
+                raise ValueError(
+                    f"The study {self.name!r} in {self.storage!r} holds another grid: {saved!r}; this call's: {wanted!r}"
+                )
+        return study
+
+    def open(self) -> optuna.Study:
+        """The Optuna study (created on first use); a worker with another grid for the same name is refused."""
+        grid = self._grid_record()
         study = optuna.create_study(
             study_name=self.name,
             storage=make_storage(self.storage, self.heartbeat_interval),
@@ -228,7 +247,7 @@ def point_trials(study: optuna.Study) -> dict[tuple[str, int], list[FrozenTrial]
     """
     trials: dict[tuple[str, int], list[FrozenTrial]] = {}
     for trial in study.get_trials(deepcopy=False):
-        params = trial.params or trial.system_attrs.get("fixed_params", {})  # a queued trial's are fixed, not yet set
+        params = {**trial.system_attrs.get("fixed_params", {}), **trial.params}  # a queued trial's are fixed first
         if "variant" in params and "seed" in params:
             trials.setdefault((params["variant"], params["seed"]), []).append(trial)
     return trials

@@ -3,7 +3,8 @@
 A worker records each point it finishes as a user attribute of the grid's study (:func:`result_key`): the training
 curve, the held-out meta-test, the training time and speed, and the source of a copied run. The storage then holds the
 whole study, so the report needs no run folder: the workers of a shared grid may keep theirs on their own disks, and a
-committed journal file rebuilds its report on a clean clone. While a point trains, its trial records each progress
+committed journal file rebuilds its report on a clean clone (a run folder on the reading machine comes first: it is
+the run). While a point trains, its trial records each progress
 line's env steps and speed (:data:`PROGRESS_ATTR`), which ``--status`` shows for points on other machines. A worker
 also stores the results of finished points that its storage lacks (points finished before results were stored) from
 their run folders.
@@ -22,7 +23,7 @@ import optuna
 
 from sb3_trmrl.ablations.grid import AblationStudy
 
-__all__ = ["PROGRESS_ATTR", "PointResult", "curve_key", "point_results", "result_key", "store_results"]
+__all__ = ["PROGRESS_ATTR", "PointResult", "curve_key", "point_results", "result_key", "store_results", "stored_result"]
 
 #: the user attribute of a point's running trial with its last progress line's env steps and speed
 PROGRESS_ATTR = "progress"
@@ -121,8 +122,9 @@ class PointResult:
 
 def point_results(grid: AblationStudy, study: optuna.Study | None) -> dict[tuple[str, int], PointResult]:
     """
-    The finished points of a grid: each point's result as its study stores it, else as its run folder holds it (a
-    point finished before results were stored, a grid whose storage was lost).
+    The finished points of a grid: each point's result as its run folder on this machine holds it (the folder is the
+    run: a meta-test written again by ``sb3-trmrl evaluate`` counts), else as its study stores it (a point finished on
+    another machine, a run folder removed).
 
     :param grid: the ablation grid
     :param study: its Optuna study (None: the run folders only)
@@ -132,29 +134,61 @@ def point_results(grid: AblationStudy, study: optuna.Study | None) -> dict[tuple
     results = {}
     for label in grid.labels:
         for seed in grid.seeds:
-            data = stored.get(result_key(label, seed))
-            if data is not None:
-                results[label, seed] = PointResult.from_dict(data)
-            elif (result := PointResult.from_run_folder(grid.run_folder(label, seed), grid.env_id)) is not None:
+            result = _folder_result(grid, label, seed)
+            if result is None and (data := stored.get(result_key(label, seed))) is not None:
+                result = PointResult.from_dict(data)
+            if result is not None:
                 results[label, seed] = result
     return results
 
 
-def store_results(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, int]]:
+def _folder_result(grid: AblationStudy, label: str, seed: int) -> PointResult | None:
+    """A point's result from its run folder, None (with a warning) for a folder that cannot be read."""
+    folder = grid.run_folder(label, seed)
+    try:
+        result = PointResult.from_run_folder(folder, grid.env_id)
+        if result is not None:
+            result.score()  # a meta-test that cannot be read is no result
+        return result
+    except Exception as error:  # a damaged or foreign folder stops no report and no worker
+        print(f"ablate: {folder} holds no readable result ({type(error).__name__}: {error}); skipped", flush=True)
+        return None
+
+
+def store_results(
+    grid: AblationStudy, study: optuna.Study, points: list[tuple[str, int]] | None = None
+) -> list[tuple[str, int]]:
     """
-    Store in the study the result of each finished point whose run folder holds one and the study not yet.
+    Store in the study the result of each finished point whose run folder on this machine holds one that the study
+    lacks or holds otherwise (a meta-test written again). A failure to store is printed, not raised: it costs no
+    finished point.
 
     :param grid: the ablation grid
     :param study: its Optuna study
+    :param points: the (variant, seed) points to look at (default: the grid's)
     :return: the points stored
     """
-    stored = []
-    for label in grid.labels:
-        for seed in grid.seeds:
-            if result_key(label, seed) in study.user_attrs:
-                continue
-            result = PointResult.from_run_folder(grid.run_folder(label, seed), grid.env_id)
-            if result is not None:
-                study.set_user_attr(result_key(label, seed), result.to_dict())
-                stored.append((label, seed))
-    return stored
+    stored, written = study.user_attrs, []
+    for label, seed in points if points is not None else [(v, seed) for v in grid.labels for seed in grid.seeds]:
+        result = _folder_result(grid, label, seed)
+        if result is None or stored.get(result_key(label, seed)) == result.to_dict():
+            continue
+        try:
+            study.set_user_attr(result_key(label, seed), result.to_dict())
+        except Exception as error:  # a storage error: the report reads this machine's folder meanwhile
+            print(f"ablate: the result of {label}, seed {seed} was not stored ({type(error).__name__}: {error})", flush=True)
+            continue
+        written.append((label, seed))
+    return written
+
+
+def stored_result(study: optuna.Study, label: str, seed: int) -> PointResult | None:
+    """
+    A point's result as its study stores it, or None.
+
+    :param study: the grid's Optuna study
+    :param label: the variant
+    :param seed: the seed
+    """
+    data = study.user_attrs.get(result_key(label, seed))
+    return None if data is None else PointResult.from_dict(data)

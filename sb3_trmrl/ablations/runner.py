@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import random
 import time
 from typing import TYPE_CHECKING
 
@@ -10,7 +11,7 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_trmrl.ablations.grid import AblationStudy, check_run_folders, point_trials
-from sb3_trmrl.ablations.results import PROGRESS_ATTR, store_results
+from sb3_trmrl.ablations.results import PROGRESS_ATTR, store_results, stored_result
 from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy, same_finished_run
 from sb3_trmrl.studies import fail_stale_trials, record_worker, retry_callback
 
@@ -36,9 +37,17 @@ def _progress_callback(trial: optuna.Trial, every: int, total: int, prefix: str)
     class PointProgress(ProgressLineCallback):
         def _print(self, steps: int) -> None:
             super()._print(steps)
-            trial.set_user_attr(PROGRESS_ATTR, {"steps": steps, "fps": self.speed(steps)})
+            _record_progress(trial, steps, self.speed(steps))
 
     return PointProgress(every, total, prefix)
+
+
+def _record_progress(trial: optuna.Trial, steps: int, fps: float | None) -> None:
+    """Record a point's progress on its trial; a storage error is printed, never raised into training."""
+    try:
+        trial.set_user_attr(PROGRESS_ATTR, {"steps": steps, "fps": fps})
+    except Exception as error:  # e.g. a database that is briefly away, or the trial failed by a stale check
+        print(f"ablate: progress of trial {trial.number} not recorded ({type(error).__name__}: {error})", flush=True)
 
 
 def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float:
@@ -57,6 +66,10 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
     folder = grid.run_folder(label, seed)
     name = f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}"
     record_worker(trial, folder)
+    stored = stored_result(trial.study, label, seed)
+    if stored is not None and not (folder / "model.zip").exists():  # finished by a worker with its own run folders
+        print(f"{name}: finished on another machine, held-out meta-test {stored.score():.4g} (stored)", flush=True)
+        return stored.score()
     log_folder = folder.parent.parent  # train() puts the run in <log_folder>/trmrl/<env_id>_<seed>
     started = time.monotonic()
     if not (folder / "model.zip").exists():
@@ -85,7 +98,9 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
         if same is not None:
             print(f"{name}: the same settings as {same}, copied", flush=True)
         else:
-            print(f"{name}: training from step {checkpoints[0].steps if checkpoints else 0} of {grid.budget}", flush=True)
+            start = checkpoints[0].steps if checkpoints else 0
+            print(f"{name}: training from step {start} of {grid.budget}", flush=True)
+            _record_progress(trial, start, None)  # not the progress of an attempt before this one
             train(
                 grid.env_id,
                 conf_file=grid.conf_file,
@@ -108,7 +123,7 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
         result = evaluate_meta(model, grid.env_id, **META_TEST_PROTOCOLS["paper"].kwargs(), **run.meta_test_kwargs())
         result.save(result_path)
     score = MetaEvalResult.from_dict(json.loads(result_path.read_text())).score()
-    store_results(grid, trial.study)  # the storage keeps the point's results: a report anywhere needs no run folder
+    store_results(grid, trial.study, [(label, seed)])  # the storage keeps the result: a report anywhere needs no folder
     print(f"{name}: held-out meta-test {score:.4g} ({time.monotonic() - started:.0f} s)", flush=True)
     return score
 
@@ -125,9 +140,10 @@ _LIVE = (TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)
 
 def requeue_failed(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, int]]:
     """
-    Queue again each point of the grid whose retries are used up (every trial of it failed: killed or raising more
-    than ``studies.MAX_RETRY`` times), with its parameters and user attributes and a new count of retries: a point
-    with checkpoints resumes from the newest.
+    Queue again each point of the grid whose retries are used up (no trial of it finished, runs or waits, and one
+    failed: killed or raising more than ``studies.MAX_RETRY`` times, or pruned), with its user attributes and a new
+    count of retries: where its checkpoints are (the same machine, a shared file system), it resumes from the newest.
+    Run it from one worker: two calls at the same moment can queue a point twice.
 
     :param grid: the ablation grid
     :param study: its Optuna study
@@ -135,23 +151,22 @@ def requeue_failed(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, 
     """
     queued = []
     for (label, seed), trials in point_trials(study).items():
-        failed = [trial for trial in trials if trial.state == TrialState.FAIL]
-        if label not in grid.labels or seed not in grid.seeds or not failed or any(t.state in _LIVE for t in trials):
+        ended = [trial for trial in trials if trial.state in (TrialState.FAIL, TrialState.PRUNED)]
+        if label not in grid.labels or seed not in grid.seeds or not ended or any(t.state in _LIVE for t in trials):
             continue
-        last = failed[-1]
-        study.add_trial(
-            optuna.trial.create_trial(
-                state=TrialState.WAITING, params=last.params, distributions=last.distributions, user_attrs=last.user_attrs
-            )
-        )
+        if stored_result(study, label, seed) is not None:  # finished, its trial's end not recorded: nothing to re-run
+            continue
+        user_attrs = {key: value for key, value in ended[-1].user_attrs.items() if key != PROGRESS_ATTR}
+        study.enqueue_trial({"variant": label, "seed": seed}, user_attrs=user_attrs)
         queued.append((label, seed))
     return queued
 
 
 def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None = None, retry_failed: bool = False) -> int:
     """
-    Work through the grid's unfinished points until none is left (or ``max_points`` were run): queued retries of
-    killed or failed points first, then untried points (Optuna's ``GridSampler`` picks them).
+    Work through the grid's unfinished points until none is left (or ``max_points`` were run): queued points first
+    (retries of killed or failed points, points queued by hand with ``enqueue_trial``), then an untried point at
+    random, which this call queues (so that Optuna's ``GridSampler`` never picks a point a queued trial has run).
 
     :param grid: the ablation grid
     :param device: torch device
@@ -174,6 +189,9 @@ def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None
         if not waiting and not untried:
             break
         print(f"ablate {grid.study} {grid.env_id}: {len(untried)} untried, {len(waiting)} queued points", flush=True)
+        if not waiting:  # queue an untried point, picked at random so that workers starting together differ
+            label, seed = random.choice(untried)
+            study.enqueue_trial({"variant": label, "seed": seed})
         study.optimize(
             lambda trial: _train_point(grid, trial, device),
             n_trials=1,

@@ -64,13 +64,12 @@ def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
             result = finished.get((label, seed))
             if result is not None:  # a finished point: what the storage (or its folder) keeps
                 done, fps = result.steps[-1], result.fps
-            else:  # a point on its way: what its run folder on this machine has logged, else its worker's last line
+            elif latest is not None and latest.state == TrialState.RUNNING and _worker_alive(latest) is None:
+                line = latest.user_attrs.get(PROGRESS_ATTR, {})  # on another machine: its worker's last progress line
+                done, fps = int(line.get("steps", 0)), line.get("fps")
+            else:  # a point on its way here (or not started): what its run folder on this machine has logged
                 logged, speeds = read_progress(grid.run_folder(label, seed), "time/fps")
-                line = latest.user_attrs.get(PROGRESS_ATTR, {}) if latest is not None else {}
-                if len(logged):
-                    done, fps = int(logged[-1]), float(speeds[-1])
-                else:
-                    done, fps = int(line.get("steps", 0)), line.get("fps")
+                done, fps = (int(logged[-1]), float(speeds[-1])) if len(logged) else (0, None)
             rows.append(
                 {
                     "variant": label,
