@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -368,3 +369,24 @@ def test_the_status_shows_a_point_running_on_another_machine(tmp_path):
     )
     (row,) = point_status(grid)
     assert (row["state"], row["steps"], row["fps"], row["worker"]) == ("running", 640, 123.0, "elsewhere:1")
+
+
+def test_a_journal_carried_to_a_fresh_machine_goes_on_with_its_grid(tmp_path):
+    """A committed journal on a clean clone: no run folders, one point finished, one running when its machine went."""
+    grid = _grid(tmp_path, ["1", "2"], [0], 1280, heartbeat_interval=1)
+    study = grid.open()
+    study.enqueue_trial({"variant": "1", "seed": 0})
+    assert run_points(grid, max_points=1) == 1
+    distributions = {"variant": CategoricalDistribution(["1", "2"]), "seed": CategoricalDistribution([0])}
+    params = {"variant": "2", "seed": 0}
+    study.add_trial(create_trial(state=TrialState.RUNNING, params=params, distributions=distributions))
+    fresh = tmp_path / "clone"
+    fresh.mkdir()
+    shutil.copy(tmp_path / "s.log", fresh / "s.log")
+    time.sleep(2.5)  # past the dead machine's grace period
+    carried = AblationStudy("heads", ENV_ID, grid.variants, [0], 1280, str(fresh / "s.log"), fresh / "logs", 640, 1)
+    assert [row["state"] for row in point_status(carried)] == ["complete", "running"]
+    assert run_points(carried) == 1, "the dead machine's point is retried; the finished one is not trained again"
+    result = report(carried, fresh / "r.json")
+    assert [variant["seeds"] for variant in result["variants"]] == [[0], [0]]
+    assert not (fresh / "logs" / f"heads_{ENV_ID}" / "1").exists()
