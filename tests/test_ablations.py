@@ -369,6 +369,11 @@ def test_the_status_shows_a_point_running_on_another_machine(tmp_path):
     )
     (row,) = point_status(grid)
     assert (row["state"], row["steps"], row["fps"], row["worker"]) == ("running", 640, 123.0, "elsewhere:1")
+    # a second trial of the point (two workers queued it at one moment) leaves it to the older one
+    grid.open().enqueue_trial({"variant": "1", "seed": 0})
+    assert run_points(grid, max_points=1) == 1
+    assert [trial.state for trial in grid.open().trials] == [TrialState.RUNNING, TrialState.PRUNED]
+    assert not grid.run_folder("1", 0).exists()
 
 
 def test_a_journal_carried_to_a_fresh_machine_goes_on_with_its_grid(tmp_path):

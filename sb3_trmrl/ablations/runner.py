@@ -66,6 +66,9 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
     folder = grid.run_folder(label, seed)
     name = f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}"
     record_worker(trial, folder)
+    running = [t.number for t in point_trials(trial.study).get((label, seed), []) if t.state == TrialState.RUNNING]
+    if min(running, default=trial.number) < trial.number:  # two workers queued the point at one moment: the older runs it
+        raise optuna.TrialPruned(f"{name}: trial {min(running)} runs this point")
     stored = stored_result(trial.study, label, seed)
     if stored is not None and not (folder / "model.zip").exists():  # finished by a worker with its own run folders
         print(f"{name}: finished on another machine, held-out meta-test {stored.score():.4g} (stored)", flush=True)
