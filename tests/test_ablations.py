@@ -356,7 +356,7 @@ def test_machines_with_their_own_run_folders_share_a_grid_on_postgresql(tmp_path
     assert not machines[2].exists(), "the report and the retry need no run folder"
 
 
-def test_the_status_shows_a_point_running_on_another_machine(tmp_path):
+def test_the_status_shows_a_point_running_on_another_machine(tmp_path, capsys):
     grid = _grid(tmp_path, ["1"], [0], 1280)
     distributions = {"variant": CategoricalDistribution(["1"]), "seed": CategoricalDistribution([0])}
     grid.open().add_trial(
@@ -369,6 +369,8 @@ def test_the_status_shows_a_point_running_on_another_machine(tmp_path):
     )
     (row,) = point_status(grid)
     assert (row["state"], row["steps"], row["fps"], row["worker"]) == ("running", 640, 123.0, "elsewhere:1")
+    print_status(grid)
+    assert "h for the" not in capsys.readouterr().out.splitlines()[-1], "one worker: the plain estimate"
     # a second trial of the point (two workers queued it at one moment) leaves it to the older one
     grid.open().enqueue_trial({"variant": "1", "seed": 0})
     assert run_points(grid, max_points=1) == 1

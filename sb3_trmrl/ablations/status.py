@@ -107,6 +107,9 @@ def print_status(grid: AblationStudy) -> None:
     untimed = sorted({row["variant"] for row in rows} - {row["variant"] for row in rows if row["fps"]}, key=grid.labels.index)
     if hours and untimed:
         hours += f" (variant{'s' * (len(untimed) > 1)} {', '.join(untimed)} at the others' mean speed)"
+    workers = sum(row["state"] == "running" for row in rows)
+    if hours and workers > 1:
+        hours += f"; {seconds / 3600 / workers:.1f} h for the {workers} workers running now"
     done = sum(row["state"] == "complete" for row in rows)
     print(f"{done} of {len(rows)} points complete; {format_env_steps(left)} env steps left{hours}")
     failed = sum(row["state"] == "failed" for row in rows)
