@@ -55,21 +55,11 @@ for study in tfixup window heads; do
         --report $OUT/ablations/${study}_halfcheetahvel.json \
         --reference "memoryless MLP, 2 M steps=-204.9" --reference "oracle MLP (sees the velocity), 2 M steps=-128.0"
 done
-# The layers study and the Reach-Fresh window study keep their grids in the committed journals of
-# $OUT/ablations/storage/ (each report rebuilds from its journal alone). They ran as two workers side by side, one
-# torch thread each (on this 2-core machine, 12 layers: 2 x 210 env steps/s against 296 for one worker with two
-# threads), each worker starting one process per point, so that every point runs the newest code:
-#   OMP_NUM_THREADS=1 $PY -m sb3_trmrl ablate ... --max-points 1   (repeated until it prints "this call ran 0")
-# and the points queued largest first (AblationStudy.open().enqueue_trial({"variant": "12", "seed": 0}), ...).
-STORE=$OUT/ablations/storage
-OMP_NUM_THREADS=1 $PY -m sb3_trmrl ablate layers TrMRL-HalfCheetahVel-v0 --seeds 0,1 --budget 1000000 \
-    --log-folder benchmarks/runs_ablations --storage $STORE/layers_halfcheetahvel.log --retry-failed
-$PY -m sb3_trmrl ablate layers TrMRL-HalfCheetahVel-v0 --seeds 0,1 --budget 1000000 \
-    --log-folder benchmarks/runs_ablations --storage $STORE/layers_halfcheetahvel.log \
-    --report $OUT/ablations/layers_halfcheetahvel.json \
-    --reference "memoryless MLP, 2 M steps=-204.9" --reference "oracle MLP (sees the velocity), 2 M steps=-128.0"
-OMP_NUM_THREADS=1 $PY -m sb3_trmrl ablate window TrMRL-ML1-Reach-Fresh-v0 --seeds 0,1 --budget 500000 \
-    --log-folder benchmarks/runs_ablations --storage $STORE/window_reach_fresh.log --retry-failed
-$PY -m sb3_trmrl ablate window TrMRL-ML1-Reach-Fresh-v0 --seeds 0,1 --budget 500000 \
-    --log-folder benchmarks/runs_ablations --storage $STORE/window_reach_fresh.log \
-    --report $OUT/ablations/window_reach_fresh.json --reference "memoryless MLP, 2 M steps=0.15"  # ml1_reach/fresh_mlp.json
+# The layers study and the Reach-Fresh window study: their grids are in the committed journals of
+# $OUT/ablations/storage/ (each report rebuilds from its journal alone); two copies of benchmarks/ablation_worker.sh,
+# one torch thread each, ran them side by side (12 layers on this 2-core machine: 2 x 210 env steps/s against 296
+# for one worker with two threads) and wrote the reports; points were queued largest first by hand, e.g.
+#   AblationStudy(...).open().enqueue_trial({"variant": "12", "seed": 0})
+PY=$PY benchmarks/ablation_worker.sh &
+PY=$PY benchmarks/ablation_worker.sh
+wait
