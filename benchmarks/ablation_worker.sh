@@ -13,10 +13,11 @@ PY=${PY:-.venv/bin/python}
 STORE=benchmarks/results/ablations/storage
 export OMP_NUM_THREADS=1
 work() {  # STUDY ENV_ID BUDGET JOURNAL
-    local last
-    while true; do
+    local last retry=--retry-failed  # the first call queues again the points a stop left failed; later ones do not,
+    while true; do                    # so that a point that always fails stops after its retries
         last=$($PY -m sb3_trmrl ablate "$1" "$2" --seeds 0,1 --budget "$3" --log-folder benchmarks/runs_ablations \
-            --storage "$4" --max-points 1 --retry-failed 2>&1 | tee /dev/stderr | tail -n 1)
+            --storage "$4" --max-points 1 $retry 2>&1 | tee /dev/stderr | tail -n 1)
+        retry=
         case "$last" in *"this call ran 0"*) return 0 ;; *"this call ran"*) ;; *) return 1 ;; esac
     done
 }

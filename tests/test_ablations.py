@@ -20,13 +20,14 @@ pytest.importorskip("optuna")
 from optuna.distributions import CategoricalDistribution
 from optuna.trial import TrialState, create_trial
 
-from sb3_trmrl.ablations import AblationStudy, point_status, report, run_points, study_variants
+from sb3_trmrl.ablations import AblationStudy, point_status, report, run_points, runner, study_variants
 from sb3_trmrl.ablations.results import PROGRESS_ATTR, PointResult, point_results, result_key, store_results
 from sb3_trmrl.ablations.runner import requeue_failed
 from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy
 from sb3_trmrl.ablations.status import print_status
 from sb3_trmrl.cli import main
 from sb3_trmrl.plots import read_progress
+from sb3_trmrl.studies import record_worker
 from sb3_trmrl.training import CONFIG_DIR
 
 ENV_ID = "TrMRL-PointGoal-v0"
@@ -99,8 +100,9 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
     # another grid under its own name reads the finished points from their folders instead of retraining them
     trained = folder / "model.zip"
     before = trained.stat().st_mtime_ns
-    assert run_points(_grid(tmp_path, ["2"], [0], 1280, study_name="other")) == 1
-    assert trained.stat().st_mtime_ns == before
+    other = _grid(tmp_path, ["2"], [0], 1280, study_name="other")
+    assert run_points(other) == 0, "its result is stored from the folder: nothing to run"
+    assert trained.stat().st_mtime_ns == before and [row["state"] for row in point_status(other)] == ["complete"]
     # the folders do not name the budget: another budget in the same log folder is refused, not mixed in
     with pytest.raises(ValueError, match=r"holds a run of 1280 env steps, not this grid's --budget 2560"):
         run_points(_grid(tmp_path, ["1", "2"], [0], 2560))
@@ -333,6 +335,14 @@ def test_points_whose_retries_are_used_up_are_queued_again(tmp_path, capsys):
     complete = [trial.params for trial in grid.open().trials if trial.state == TrialState.COMPLETE]
     assert sorted(params["variant"] for params in complete) == ["1", "2"]
     assert run_points(grid, retry_failed=True) == 0, "a finished point is not queued again"
+    # a point whose trial failed after its result was stored is finished, not failed
+    other = _grid(tmp_path, ["1"], [0], 1280, study_name="other")
+    other.open().add_trial(
+        create_trial(state=TrialState.FAIL, params={"variant": "1", "seed": 0}, distributions=distributions)
+    )
+    assert store_results(other, other.open()) == [("1", 0)]
+    assert [row["state"] for row in point_status(other)] == ["complete"]
+    assert requeue_failed(other, other.open()) == []
     capsys.readouterr()
     with pytest.raises(SystemExit, match="2"):  # argparse's usage error
         main(["ablate", "heads", ENV_ID, "--storage", str(tmp_path / "s.log"), "--retry-failed", "--status"])
@@ -392,8 +402,36 @@ def test_a_journal_carried_to_a_fresh_machine_goes_on_with_its_grid(tmp_path):
     shutil.copy(tmp_path / "s.log", fresh / "s.log")
     time.sleep(2.5)  # past the dead machine's grace period
     carried = AblationStudy("heads", ENV_ID, grid.variants, [0], 1280, str(fresh / "s.log"), fresh / "logs", 640, 1)
-    assert [row["state"] for row in point_status(carried)] == ["complete", "running"]
+    assert [row["state"] for row in point_status(carried)] == ["complete", "running, worker dead"]  # its heartbeat
     assert run_points(carried) == 1, "the dead machine's point is retried; the finished one is not trained again"
     result = report(carried, fresh / "r.json")
     assert [variant["seeds"] for variant in result["variants"]] == [[0], [0]]
     assert not (fresh / "logs" / f"heads_{ENV_ID}" / "1").exists()
+
+
+def test_a_point_only_pruned_is_untried_and_a_trial_of_no_point_is_pruned(tmp_path):
+    grid = _grid(tmp_path, ["1"], [0], 1280)
+    study = grid.open()
+    distributions = {"variant": CategoricalDistribution(["1"]), "seed": CategoricalDistribution([0])}
+    params = {"variant": "1", "seed": 0}
+    study.add_trial(create_trial(state=TrialState.PRUNED, params=params, distributions=distributions))
+    assert [row["state"] for row in point_status(grid)] == ["untried"]
+    # a trial Optuna made because another worker took the queued one: it belongs to no point
+    study.optimize(lambda trial: runner._train_point(grid, trial, "cpu"), n_trials=1)
+    assert study.trials[-1].state == TrialState.PRUNED and not study.trials[-1].params
+    assert run_points(grid) == 1 and [row["state"] for row in point_status(grid)] == ["complete"]
+
+
+def test_an_interrupted_point_is_queued_again(tmp_path, monkeypatch):
+    grid = _grid(tmp_path, ["1"], [0], 1280)
+
+    def interrupted(grid, trial, device):
+        trial.suggest_categorical("variant", grid.labels), trial.suggest_categorical("seed", grid.seeds)
+        record_worker(trial)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "_train_point", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_points(grid)
+    assert [trial.state for trial in grid.open().trials] == [TrialState.FAIL, TrialState.WAITING]
+    assert [row["state"] for row in point_status(grid)] == ["queued"]

@@ -144,3 +144,5 @@ def test_a_retried_trial_counts_from_its_own_start_until_it_beats(tmp_path):
     assert storage._get_stale_trial_ids(study._study_id) == []
     storage.record_heartbeat(study.trials[0]._trial_id)
     assert storage._get_stale_trial_ids(study._study_id) == []
+    time.sleep(2.5)  # no beat for longer than the grace period
+    assert storage._get_stale_trial_ids(study._study_id) == [study.trials[0]._trial_id]

@@ -64,7 +64,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--retry-failed",
         action="store_true",
-        help="first queue again the points whose retries are used up (killed or failed more than 3 times)",
+        help="first queue again the points whose retries are used up (killed, interrupted or failed more than 3 times);"
+        " run it from one worker",
     )
     parser.add_argument("--report", default=None, help="write OUT.json and OUT.png from the finished points; train nothing")
     parser.add_argument(

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
 import random
+import socket
 import time
 from typing import TYPE_CHECKING
 
@@ -26,8 +28,17 @@ def _point_states(study: optuna.Study) -> dict[tuple[str, int], list[TrialState]
 
 
 def _untried_points(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, int]]:
+    """
+    The points no trial has run, runs or waits for: never tried, or only pruned (a worker that found the point taken
+    by a process that then did not finish it), and without a stored result.
+    """
     states = _point_states(study)
-    return [(label, seed) for label in grid.labels for seed in grid.seeds if (label, seed) not in states]
+    return [
+        (label, seed)
+        for label in grid.labels
+        for seed in grid.seeds
+        if set(states.get((label, seed), [])) <= {TrialState.PRUNED} and stored_result(study, label, seed) is None
+    ]
 
 
 def _progress_callback(trial: optuna.Trial, every: int, total: int, prefix: str) -> BaseCallback:
@@ -60,6 +71,9 @@ def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float
     from sb3_trmrl.run_folders import RunFolderLock
     from sb3_trmrl.training import METHODS, Run, evaluate_string, train
 
+    frozen = trial.study._storage.get_trial(trial._trial_id)
+    if "fixed_params" not in frozen.system_attrs and not frozen.params:  # a trial that no queued point belongs to
+        raise optuna.TrialPruned("another worker ran the point this call had queued")
     label = trial.suggest_categorical("variant", grid.labels)
     seed = trial.suggest_categorical("seed", grid.seeds)
     variant = grid.variant(label)
@@ -144,7 +158,7 @@ _LIVE = (TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)
 def requeue_failed(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, int]]:
     """
     Queue again each point of the grid whose retries are used up (no trial of it finished, runs or waits, and one
-    failed: killed or raising more than ``studies.MAX_RETRY`` times, or pruned), with its user attributes and a new
+    failed: killed, interrupted or raising more than ``studies.MAX_RETRY`` times), with its user attributes and a new
     count of retries: where its checkpoints are (the same machine, a shared file system), it resumes from the newest.
     Run it from one worker: two calls at the same moment can queue a point twice.
 
@@ -154,7 +168,7 @@ def requeue_failed(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, 
     """
     queued = []
     for (label, seed), trials in point_trials(study).items():
-        ended = [trial for trial in trials if trial.state in (TrialState.FAIL, TrialState.PRUNED)]
+        ended = [trial for trial in trials if trial.state == TrialState.FAIL]
         if label not in grid.labels or seed not in grid.seeds or not ended or any(t.state in _LIVE for t in trials):
             continue
         if stored_result(study, label, seed) is not None:  # finished, its trial's end not recorded: nothing to re-run
@@ -163,6 +177,21 @@ def requeue_failed(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, 
         study.enqueue_trial({"variant": label, "seed": seed}, user_attrs=user_attrs)
         queued.append((label, seed))
     return queued
+
+
+#: picks the untried point a worker queues: not the ``random`` module, which SB3 seeds with each point's seed
+_PICK = random.SystemRandom()
+
+
+def _retry_interrupted(study: optuna.Study) -> None:
+    """Queue again this process's newest trial when an interrupt (Ctrl-C) failed it."""
+    mine = [
+        trial
+        for trial in study.get_trials(deepcopy=False, states=(TrialState.FAIL,))
+        if trial.user_attrs.get("pid") == os.getpid() and trial.user_attrs.get("host") == socket.gethostname()
+    ]
+    if mine:
+        retry_callback()(study, mine[-1])
 
 
 def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None = None, retry_failed: bool = False) -> int:
@@ -193,14 +222,22 @@ def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None
             break
         print(f"ablate {grid.study} {grid.env_id}: {len(untried)} untried, {len(waiting)} queued points", flush=True)
         if not waiting:  # queue an untried point, picked at random so that workers starting together differ
-            label, seed = random.choice(untried)
+            label, seed = _PICK.choice(untried)
             study.enqueue_trial({"variant": label, "seed": seed})
-        study.optimize(
-            lambda trial: _train_point(grid, trial, device),
-            n_trials=1,
-            catch=(Exception,),
-            callbacks=[_retry_failed],
-        )
+        try:
+            study.optimize(
+                lambda trial: _train_point(grid, trial, device),
+                n_trials=1,
+                catch=(Exception,),
+                callbacks=[_retry_failed],
+            )
+        except KeyboardInterrupt:  # Optuna fails the trial and skips its callbacks: queue it again, as a kill does
+            _retry_interrupted(study)
+            raise
+        except ValueError as error:  # the trial ended while it ran: another worker found it stale and retried it
+            if not str(error).startswith("Cannot tell a "):
+                raise
+            print(f"ablate {grid.study} {grid.env_id}: {error} (another worker failed it as stale and re-runs it)", flush=True)
         done += 1
     states = _point_states(study)
     running = sum(TrialState.RUNNING in s and TrialState.COMPLETE not in s for s in states.values())

@@ -7,6 +7,8 @@ import socket
 from typing import Any
 
 import numpy as np
+import optuna
+from optuna.storages._heartbeat import BaseHeartbeat
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_trmrl.ablations.grid import AblationStudy, point_trials
@@ -33,10 +35,19 @@ def _worker_alive(trial: FrozenTrial) -> bool | None:
 _STATE_RANK = {TrialState.COMPLETE: 3, TrialState.RUNNING: 2, TrialState.WAITING: 2}
 
 
+def _stale_trial_ids(study: optuna.Study) -> set[int]:
+    """The RUNNING trials whose heartbeat is older than the storage's grace period (their workers are gone)."""
+    storage = study._storage
+    if not isinstance(storage, BaseHeartbeat) or storage.get_heartbeat_interval() is None:
+        return set()
+    return set(storage._get_stale_trial_ids(study._study_id))
+
+
 def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
     """
     Where each (variant, seed) point of the grid stands: its state (``complete``, ``running``, ``queued``, ``failed``,
-    ``untried``; ``running, worker dead`` for a killed worker on this host, which the next worker re-runs), the env
+    ``untried``; ``running, worker dead`` for a killed worker on this host or a worker anywhere whose heartbeat is past
+    the grace period, which the next worker re-runs), the env
     steps its run has logged, its last training speed, its worker and its held-out meta-test.
 
     :param grid: the ablation grid
@@ -52,6 +63,7 @@ def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
         )
     trials = point_trials(study)
     finished = point_results(grid, study)
+    stale = _stale_trial_ids(study)
     names = {TrialState.COMPLETE: "complete", TrialState.RUNNING: "running", TrialState.WAITING: "queued"}
     rows = []
     for label in grid.labels:
@@ -59,11 +71,17 @@ def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
             history = trials.get((label, seed), [])
             latest = max(history, key=lambda trial: (_STATE_RANK.get(trial.state, 0), trial.number), default=None)
             state = "untried" if latest is None else names.get(latest.state, "failed")
-            if latest is not None and latest.state == TrialState.RUNNING and _worker_alive(latest) is False:
+            if state == "failed" and latest is not None and latest.state == TrialState.PRUNED:
+                state = "untried"  # only pruned: a worker found it taken by a process that did not finish it
+            if (
+                latest is not None
+                and latest.state == TrialState.RUNNING
+                and (_worker_alive(latest) is False or latest._trial_id in stale)
+            ):
                 state = "running, worker dead"
             result = finished.get((label, seed))
             if result is not None:  # a finished point: what the storage (or its folder) keeps
-                done, fps = result.steps[-1], result.fps
+                state, (done, fps) = "complete", (result.steps[-1], result.fps)
             elif latest is not None and latest.state == TrialState.RUNNING and _worker_alive(latest) is None:
                 line = latest.user_attrs.get(PROGRESS_ATTR, {})  # on another machine: its worker's last progress line
                 done, fps = int(line.get("steps", 0)), line.get("fps")
@@ -108,7 +126,7 @@ def print_status(grid: AblationStudy) -> None:
     if hours and untimed:
         hours += f" (variant{'s' * (len(untimed) > 1)} {', '.join(untimed)} at the others' mean speed)"
     workers = sum(row["state"] == "running" for row in rows)
-    if hours and workers > 1:
+    if hours and seconds is not None and workers > 1:
         hours += f"; {seconds / 3600 / workers:.1f} h for the {workers} workers running now"
     done = sum(row["state"] == "complete" for row in rows)
     print(f"{done} of {len(rows)} points complete; {format_env_steps(left)} env steps left{hours}")
