@@ -309,6 +309,12 @@ def test_the_storage_alone_holds_the_finished_points(tmp_path, monkeypatch, caps
     main([*command, "--status"])
     row = capsys.readouterr().out.splitlines()[1].split()
     assert row[:5] == ["1", "0", "complete", "1.28k", "/"] and float(row[-1]) == pytest.approx(trial.value, rel=1e-3)
+    # a damaged stored result stops no report: it is named, and so is the complete point it leaves out
+    grid.open().set_user_attr(result_key("1", 0), {"steps": [1], "values": [1.0], "meta_test": {}})
+    main([*command, "--report", "damaged.json"])
+    out = capsys.readouterr().out
+    assert "the stored result of 1, seed 0 cannot be read" in out
+    assert "1, seed 0 is complete but its result is neither stored nor here: not reported" in out
 
 
 def test_points_whose_retries_are_used_up_are_queued_again(tmp_path, capsys):

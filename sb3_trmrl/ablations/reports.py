@@ -11,8 +11,9 @@ from typing import Any
 
 import numpy as np
 import torch as th
+from optuna.trial import TrialState
 
-from sb3_trmrl.ablations.grid import STUDIES, AblationStudy, check_run_folders
+from sb3_trmrl.ablations.grid import STUDIES, AblationStudy, check_run_folders, point_trials
 from sb3_trmrl.ablations.results import curve_key, point_results
 
 __all__ = ["report"]
@@ -70,7 +71,12 @@ def report(
     output = Path(output)
     key = curve_key(grid.env_id)
     metaworld = key == "rollout/success_rate"
-    results = point_results(grid, grid.load())
+    study = grid.load()
+    results = point_results(grid, study)
+    for (label, seed), trials in point_trials(study).items() if study is not None else []:
+        complete = any(trial.state == TrialState.COMPLETE for trial in trials)
+        if complete and label in grid.labels and seed in grid.seeds and (label, seed) not in results:
+            print(f"ablate: {label}, seed {seed} is complete but its result is neither stored nor here: not reported")
     # one grid of env steps for every line, from the first step that every run has logged (its first update)
     first = max([result.steps[0] for result in results.values()], default=grid.budget)
     steps = np.unique(np.linspace(first, grid.budget, n_points).round().astype(int))

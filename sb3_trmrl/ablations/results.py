@@ -136,7 +136,12 @@ def point_results(grid: AblationStudy, study: optuna.Study | None) -> dict[tuple
         for seed in grid.seeds:
             result = _folder_result(grid, label, seed)
             if result is None and (data := stored.get(result_key(label, seed))) is not None:
-                result = PointResult.from_dict(data)
+                try:
+                    result = PointResult.from_dict(data)
+                    result.score()
+                except Exception as error:  # a damaged entry stops no report
+                    print(f"ablate: the stored result of {label}, seed {seed} cannot be read ({error}); skipped", flush=True)
+                    result = None
             if result is not None:
                 results[label, seed] = result
     return results
