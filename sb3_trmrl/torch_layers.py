@@ -44,14 +44,21 @@ def check_binary_mask(mask: th.Tensor) -> None:
         )
 
 
-def check_window(observations: dict[str, th.Tensor]) -> None:
+def check_window(observations: dict[str, th.Tensor], shape: tuple[int, int] | None = None) -> None:
     """
-    Raise a ``ValueError`` for a window the transformer would read wrongly: NaN or inf in the transitions, a mask
-    that is not 0/1 (:func:`check_binary_mask`), all zero (no current token) or not right-padded (a 0 before a 1).
+    Raise a ``ValueError`` for a window the transformer would read wrongly: windows of another shape than ``shape``,
+    NaN or inf in the transitions, a mask that is not 0/1 (:func:`check_binary_mask`), all zero (no current token)
+    or not right-padded (a 0 before a 1).
 
     :param observations: window batch
+    :param shape: ``(n_transitions, token_dim)`` that the reader was built for (None: any)
     """
     tokens, mask = observations[TRANSITIONS_KEY], observations[MASK_KEY]
+    if shape is not None and (tuple(tokens.shape[1:]) != shape or tuple(mask.shape[1:]) != shape[:1]):
+        raise ValueError(
+            f"Windows of shape {TRANSITIONS_KEY} {tuple(tokens.shape[1:])}, {MASK_KEY} {tuple(mask.shape[1:])} for a"
+            f" model built for {shape} and ({shape[0]},): (n_transitions, token_dim) of its observation space"
+        )
     if not bool(th.isfinite(tokens).all()):
         rows = (~th.isfinite(tokens)).flatten(1).any(dim=1).nonzero().flatten()[:5].tolist()
         raise ValueError(f"The {TRANSITIONS_KEY!r} observation holds NaN or inf (batch rows {rows!r})")
@@ -254,6 +261,8 @@ class TrMRLExtractor(BaseFeaturesExtractor):
                 " layer_norm 'pre' or 'post', or tfixup=True with layer_norm=None"
             )
         super().__init__(observation_space, features_dim=d_model)
+        #: (n_transitions, token_dim) of the windows it reads
+        self.window_shape = (n_transitions, token_dim)
         self.embedding: TransitionEmbedding = TransitionEmbedding(token_dim, d_model)
         self.positions = SinusoidalPositionalEncoding(n_transitions, d_model)
         self.layers = nn.ModuleList(TFixupEncoderLayer(d_model, n_heads, dim_feedforward, layer_norm) for _ in range(n_layers))
@@ -281,7 +290,7 @@ class TrMRLExtractor(BaseFeaturesExtractor):
 
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
         if not self.training:  # rollouts and predict: a bad window would silently misplace the readout
-            check_window(observations)
+            check_window(observations, self.window_shape)
         # Same result as encode(...)[current index], but the last layer computes only the current token.
         x = self.positions(self.embedding(observations[TRANSITIONS_KEY]))  # (batch, n_transitions, d_model)
         for layer in self.layers[:-1]:

@@ -165,6 +165,19 @@ def test_bad_windows_are_rejected_in_rollouts(extractor, change, message):
         extractor(window)
 
 
+@pytest.mark.parametrize(
+    "window",
+    [
+        lambda w: {TRANSITIONS_KEY: w[TRANSITIONS_KEY][..., :-1], MASK_KEY: w[MASK_KEY]},  # another token size
+        lambda w: {TRANSITIONS_KEY: w[TRANSITIONS_KEY][:, :-1], MASK_KEY: w[MASK_KEY][:, :-1]},  # another N
+    ],
+)
+def test_windows_of_another_shape_are_named_in_rollouts(extractor, window):
+    extractor.eval()
+    with pytest.raises(ValueError, match=r"for a model built for \(6, \d+\) and \(6,\)"):
+        extractor(window(_window([3])))
+
+
 def test_tfixup_with_layer_norm_is_refused():
     with pytest.raises(ValueError, match="T-Fixup replaces LayerNorm"):
         TrMRLExtractor(SPACE, tfixup=True, layer_norm="pre")
