@@ -121,7 +121,7 @@ def _meta_eval_log(
         for (steps, score, split, mean_return), n in zip(full, tasks, strict=True)
     ]
     (folder / "meta_eval.jsonl").write_text("\n".join(lines) + "\n")
-    first_best = max(full, key=lambda record: (record[1], record[3]))[0]
+    first_best = int(max(full, key=lambda record: (record[1], record[3]))[0])
     _model_zip(folder / "best" / "best_model.zip", first_best if best_steps is None else best_steps)
     return folder
 
