@@ -13,7 +13,7 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_trmrl.ablations.grid import AblationStudy, check_run_folders, point_trials
-from sb3_trmrl.ablations.results import PROGRESS_ATTR, store_results, stored_result
+from sb3_trmrl.ablations.results import PROGRESS_ATTR, result_key, store_results, stored_result
 from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy, same_finished_run
 from sb3_trmrl.studies import fail_stale_trials, record_worker, retry_callback
 
@@ -32,12 +32,12 @@ def _untried_points(grid: AblationStudy, study: optuna.Study) -> list[tuple[str,
     The points no trial has run, runs or waits for: never tried, or only pruned (a worker that found the point taken
     by a process that then did not finish it), and without a stored result.
     """
-    states = _point_states(study)
+    states, stored = _point_states(study), study.user_attrs  # user_attrs: one read (a deep copy of every result)
     return [
         (label, seed)
         for label in grid.labels
         for seed in grid.seeds
-        if set(states.get((label, seed), [])) <= {TrialState.PRUNED} and stored_result(study, label, seed) is None
+        if set(states.get((label, seed), [])) <= {TrialState.PRUNED} and result_key(label, seed) not in stored
     ]
 
 
@@ -166,12 +166,12 @@ def requeue_failed(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, 
     :param study: its Optuna study
     :return: the points queued again
     """
-    queued = []
+    queued, stored = [], study.user_attrs
     for (label, seed), trials in point_trials(study).items():
         ended = [trial for trial in trials if trial.state == TrialState.FAIL]
         if label not in grid.labels or seed not in grid.seeds or not ended or any(t.state in _LIVE for t in trials):
             continue
-        if stored_result(study, label, seed) is not None:  # finished, its trial's end not recorded: nothing to re-run
+        if result_key(label, seed) in stored:  # finished, its trial's end not recorded: nothing to re-run
             continue
         user_attrs = {key: value for key, value in ended[-1].user_attrs.items() if key != PROGRESS_ATTR}
         study.enqueue_trial({"variant": label, "seed": seed}, user_attrs=user_attrs)
