@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shlex
 import shutil
 import signal
 import subprocess
@@ -12,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -441,3 +443,41 @@ def test_an_interrupted_point_is_queued_again(tmp_path, monkeypatch):
         run_points(grid)
     assert [trial.state for trial in grid.open().trials] == [TrialState.FAIL, TrialState.WAITING]
     assert [row["state"] for row in point_status(grid)] == ["queued"]
+
+
+COMMITTED = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "ablations"
+
+
+def _reports_of_committed_journals() -> list[Path]:
+    """The committed reports whose command names a committed journal (the grids that run across sessions)."""
+    reports = []
+    for path in sorted(COMMITTED.glob("*.json")):
+        command = shlex.split(json.loads(path.read_text())["command"])
+        if "--storage" in command and (COMMITTED.parents[2] / command[command.index("--storage") + 1]).is_file():
+            reports.append(path)
+    return reports
+
+
+@pytest.mark.parametrize("committed", _reports_of_committed_journals(), ids=lambda path: path.name)
+def test_a_committed_report_is_rebuilt_from_its_committed_journal(committed, tmp_path):
+    """A clean clone has the journal and no run folder: its report is the committed one, verdicts included."""
+    expected = json.loads(committed.read_text())
+    command = shlex.split(expected["command"])[1:]
+    replace = {
+        "--storage": shutil.copy(COMMITTED.parents[2] / command[command.index("--storage") + 1], tmp_path / "s.log"),
+        "--log-folder": tmp_path / "no_run_folders",
+        "--report": tmp_path / "r.json",
+    }
+    for option, value in replace.items():
+        if option in command:
+            command[command.index(option) + 1] = str(value)
+        else:
+            command += [option, str(value)]
+    main(command)
+    rebuilt = json.loads((tmp_path / "r.json").read_text())
+    for key in ("study", "env_id", "budget_steps", "separated", "references"):
+        assert rebuilt[key] == expected[key], key
+    for ours, theirs in zip(rebuilt["variants"], expected["variants"], strict=True):
+        for key in ("label", "params", "seeds", "steps", "final", "end_of_training", "summary", "train_seconds"):
+            assert ours[key] == theirs[key], (ours["label"], key)
+        assert np.allclose(ours["curves"], theirs["curves"], atol=1e-6)
