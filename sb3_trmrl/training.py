@@ -402,6 +402,7 @@ def _resumed_run(
         total = n_timesteps if n_timesteps is not None else int(saved_total or float(hyperparams.get("n_timesteps", 1e6)))
         _check_sizes(hyperparams)  # overrides of the resume included
         check_env_steps("n_timesteps", total)
+        hyperparams = _fit_decay(hyperparams, total)  # a resume to another budget: the decay counts the new updates
         return _Start(Run(env_id, method, config["algo"], hyperparams, seed, folder), lock, total, checkpoint, config)
     except BaseException:
         lock.release()
@@ -420,7 +421,31 @@ def _new_run(
     shutil.rmtree(folder / "best", ignore_errors=True)
     shutil.rmtree(folder / "monitor", ignore_errors=True)
     total = n_timesteps if n_timesteps is not None else int(float(hyperparams.get("n_timesteps", 1e6)))
-    return _Start(Run(env_id, method, algo, hyperparams, seed, folder), lock, total, None)
+    return _Start(Run(env_id, method, algo, _fit_decay(hyperparams, total), seed, folder), lock, total, None)
+
+
+def _fit_decay(hyperparams: dict[str, Any], total: int) -> dict[str, Any]:
+    """
+    The entry with the paper's decay (``learning_rate: decay_<lr>_<factor>_<start>_<end>_<iterations>``) fitted to
+    the run: its E₀ and E₁ count PPO updates, and its last field, which turns SB3's remaining progress into updates,
+    becomes the run's own number of updates (``total / (n_steps × n_envs)``, rounded up). A run shorter or longer
+    than the yaml's budget then follows the paper's schedule as far as it goes, instead of a squeezed or stretched
+    one; its ``config.yml`` records the fitted form.
+
+    >>> _fit_decay({"learning_rate": "decay_3e-5_0.1_100_750_2500", "n_steps": 400, "n_envs": 20}, 1_000_000)
+    {'learning_rate': 'decay_3e-5_0.1_100_750_125', 'n_steps': 400, 'n_envs': 20}
+
+    :param hyperparams: the run's entry
+    :param total: the run's budget in env steps
+    """
+    value = hyperparams.get("learning_rate")
+    if not (isinstance(value, str) and value.startswith("decay_")):
+        return hyperparams
+    schedule = GeometricDecaySchedule.from_string(value)  # a malformed form is named here
+    updates = -(-total // (int(hyperparams.get("n_steps", 2048)) * int(hyperparams.get("n_envs", 1))))  # PPO's n_steps
+    if updates == schedule.iterations:
+        return hyperparams
+    return {**hyperparams, "learning_rate": f"{value.rsplit('_', 1)[0]}_{updates}"}
 
 
 def _start_run(
@@ -493,7 +518,10 @@ def _build_model(start: _Start, device: str, verbose: int) -> BaseAlgorithm:
         return ALGOS[run.algo](env=vec_env, seed=run.seed, device=device, verbose=verbose, **run.algo_kwargs())
     if checkpoint.stats_path is not None and isinstance(vec_env, VecNormalize):
         vec_env = VecNormalize.load(str(checkpoint.stats_path), vec_env.venv)
-    return ALGOS[run.algo].load(checkpoint.model_path, env=vec_env, device=device, verbose=verbose)
+    # the paper's decay as fitted to this call's budget (_fit_decay), not the one pickled with the checkpoint
+    decay = run.hyperparams.get("learning_rate")
+    custom = {"learning_rate": _schedule(decay)} if isinstance(decay, str) and decay.startswith("decay_") else None
+    return ALGOS[run.algo].load(checkpoint.model_path, env=vec_env, device=device, verbose=verbose, custom_objects=custom)
 
 
 def _write_config_and_logger(model: BaseAlgorithm, start: _Start, verbose: int, extra: dict[str, Any] | None) -> None:

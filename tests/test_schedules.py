@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import pytest
 import torch as th
+import yaml
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 
+from sb3_trmrl.plots import read_progress
 from sb3_trmrl.schedules import GeometricDecaySchedule, lr_scaled
-from sb3_trmrl.training import CONFIG_DIR, Run, load_hyperparams
+from sb3_trmrl.training import CONFIG_DIR, Run, load_hyperparams, train
 
 ENV_ID = "TrMRL-PointGoal-v0"
 
@@ -31,6 +33,21 @@ def test_paper_entries_decay_over_their_own_iterations(env_id):
     schedule = Run(env_id, "trmrl_paper", "ppo", entry, 0, CONFIG_DIR).algo_kwargs()["learning_rate"]
     assert isinstance(schedule, GeometricDecaySchedule)
     assert schedule.iterations == entry["n_timesteps"] / (entry["n_steps"] * entry["n_envs"])
+
+
+def test_the_decay_counts_the_updates_of_the_run_it_trains(tmp_path):
+    """A budget other than the yaml's: E0 and E1 stay PPO updates (a squeezed decay would be at 3e-5 from update 1)."""
+    tiny = {"n_envs": 2, "n_steps": 40, "batch_size": 40, "n_epochs": 1, "learning_rate": "decay_3e-4_0.1_1_3_2500"}
+    kwargs = {"log_folder": tmp_path, "progress_bar": False, "verbose": 0, "save_freq": 80}
+    _, run = train(ENV_ID, n_timesteps=160, overrides=tiny, **kwargs)  # 2 updates of 80 steps
+    assert yaml.safe_load((run.folder / "config.yml").read_text())["hyperparams"]["learning_rate"] == "decay_3e-4_0.1_1_3_2"
+    _, run = train(ENV_ID, n_timesteps=400, resume=True, **kwargs)  # to 5 updates: fitted again
+    assert yaml.safe_load((run.folder / "config.yml").read_text())["hyperparams"]["learning_rate"] == "decay_3e-4_0.1_1_3_5"
+    steps, rates = read_progress(run.folder, "train/learning_rate")
+    assert 160 in steps and 400 in steps  # one step of each segment
+    # the row of step s logs the rate set after the rollout before it: iteration s / 80 - 1
+    expected = [3e-4 * 0.1 ** min(max(step / 80 - 2, 0) / 2, 1) for step in steps]
+    assert rates.tolist() == pytest.approx(expected, rel=1e-6)
 
 
 def test_lr_scaled_steps_each_group_at_its_scale():
