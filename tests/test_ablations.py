@@ -10,6 +10,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -415,6 +416,46 @@ def test_a_journal_carried_to_a_fresh_machine_goes_on_with_its_grid(tmp_path):
     result = report(carried, fresh / "r.json")
     assert [variant["seeds"] for variant in result["variants"]] == [[0], [0]]
     assert not (fresh / "logs" / f"heads_{ENV_ID}" / "1").exists()
+
+
+def _foreign_running_trial(study, label, seed):
+    """A point that another machine runs: a RUNNING trial this process did not start (it beats only if told to)."""
+    distributions = {"variant": CategoricalDistribution([label]), "seed": CategoricalDistribution([seed])}
+    params = {"variant": label, "seed": seed}
+    study.add_trial(create_trial(state=TrialState.RUNNING, params=params, distributions=distributions))
+    return study.trials[-1]
+
+
+def test_a_waiting_worker_takes_over_a_point_whose_worker_dies(tmp_path, capsys):
+    grid = _grid(tmp_path, ["1"], [0], 1280, heartbeat_interval=1)
+    _foreign_running_trial(grid.open(), "1", 0)
+    assert run_points(grid) == 0, "without --wait a worker leaves the running point to its worker"
+    assert "1 running on other workers; this call ran 0" in capsys.readouterr().out
+    assert run_points(grid, wait=True) == 1, "its worker never beats: stale after 2 s, then run here"
+    assert "waiting while 1 points run on other workers" in capsys.readouterr().out
+    assert [row["state"] for row in point_status(grid)] == ["complete"]
+
+
+def test_a_waiting_worker_stops_when_the_other_workers_point_is_done(tmp_path):
+    grid = _grid(tmp_path, ["1"], [0], 1280, heartbeat_interval=1)
+    study = grid.open()
+    trial = _foreign_running_trial(study, "1", 0)
+
+    def other_worker():  # beats well inside the grace period, then finishes the point
+        for _ in range(15):
+            study._storage.record_heartbeat(trial._trial_id)
+            time.sleep(0.2)
+        study.tell(trial.number, 1.0)
+
+    thread = threading.Thread(target=other_worker)
+    thread.start()
+    try:
+        assert run_points(grid, wait=True) == 0
+        assert [t.state for t in grid.open().trials] == [TrialState.COMPLETE], "it returned once the point was done"
+    finally:
+        thread.join()
+    with pytest.raises(SystemExit, match="2"):
+        main(["ablate", "heads", ENV_ID, "--storage", str(tmp_path / "s.log"), "--wait", "--report", "r.json"])
 
 
 def test_a_point_only_pruned_is_untried_and_a_trial_of_no_point_is_pruned(tmp_path):

@@ -67,6 +67,12 @@ def _parser() -> argparse.ArgumentParser:
         help="first queue again the points whose retries are used up (killed, interrupted or failed more than 3 times);"
         " run it from one worker",
     )
+    parser.add_argument(
+        "--wait",
+        action="store_true",
+        help="with no point left to start, wait while points run on other workers and take over any whose worker dies;"
+        " stop once none runs",
+    )
     parser.add_argument("--report", default=None, help="write OUT.json and OUT.png from the finished points; train nothing")
     parser.add_argument(
         "--reference",
@@ -91,8 +97,9 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.reference and not args.report:
         parser.error("--reference goes with --report")
-    if args.retry_failed and (args.report or args.status):
-        parser.error("--retry-failed goes with a call that trains, not with --report or --status")
+    for flag, given in (("--retry-failed", args.retry_failed), ("--wait", args.wait)):
+        if given and (args.report or args.status):
+            parser.error(f"{flag} goes with a call that trains, not with --report or --status")
     labels = [label for label, _ in args.reference]
     if len(set(labels)) != len(labels):
         parser.error(f"--reference gives a label twice: {labels!r}")
@@ -126,4 +133,4 @@ def main(argv: list[str] | None = None) -> None:
             + ", ".join(f"{v['label']} ({len(v['seeds'])} seeds)" for v in result["variants"])
         )
         return
-    run_points(grid, args.device, args.max_points, args.retry_failed)
+    run_points(grid, args.device, args.max_points, args.retry_failed, args.wait)

@@ -194,7 +194,19 @@ def _retry_interrupted(study: optuna.Study) -> None:
         retry_callback()(study, mine[-1])
 
 
-def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None = None, retry_failed: bool = False) -> int:
+def _running_elsewhere(study: optuna.Study) -> int:
+    """The points that run on other workers: a RUNNING trial and none COMPLETE (this process runs none now)."""
+    states = _point_states(study)
+    return sum(TrialState.RUNNING in s and TrialState.COMPLETE not in s for s in states.values())
+
+
+def run_points(
+    grid: AblationStudy,
+    device: str = "auto",
+    max_points: int | None = None,
+    retry_failed: bool = False,
+    wait: bool = False,
+) -> int:
     """
     Work through the grid's unfinished points until none is left (or ``max_points`` were run): queued points first
     (retries of killed or failed points, points queued by hand with ``enqueue_trial``), then an untried point at
@@ -204,6 +216,9 @@ def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None
     :param device: torch device
     :param max_points: stop after this many points (None: until the grid is done)
     :param retry_failed: first queue again the points whose retries are used up (:func:`requeue_failed`)
+    :param wait: with no point left to start, wait while points run on other workers, checking every heartbeat
+        interval, and run any whose worker dies (its heartbeat goes stale); return once none runs. Without it a
+        worker returns at once, and a point whose worker dies after that waits for the next call.
     :return: the number of points this call ran
     """
     check_run_folders(grid)
@@ -213,13 +228,21 @@ def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None
         fail_stale_trials(study)  # a dead worker's point with retries left is queued by its retry callback
         for label, seed in requeue_failed(grid, study):
             print(f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}: queued again", flush=True)
-    done = 0
+    done, waited = 0, False
     while max_points is None or done < max_points:
         fail_stale_trials(study)  # a dead worker's point is queued again before the grid is read
         waiting = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
         untried = _untried_points(grid, study)
         if not waiting and not untried:
-            break
+            running = _running_elsewhere(study) if wait else 0
+            if not running:
+                break
+            if not waited:
+                print(f"ablate {grid.study} {grid.env_id}: waiting while {running} points run on other workers", flush=True)
+            waited = True
+            time.sleep(grid.heartbeat_interval)  # a dead worker's point is stale after two intervals without a beat
+            continue
+        waited = False
         print(f"ablate {grid.study} {grid.env_id}: {len(untried)} untried, {len(waiting)} queued points", flush=True)
         if not waiting:  # queue an untried point, picked at random so that workers starting together differ
             label, seed = _PICK.choice(untried)
@@ -239,12 +262,10 @@ def run_points(grid: AblationStudy, device: str = "auto", max_points: int | None
                 raise
             print(f"ablate {grid.study} {grid.env_id}: {error} (another worker failed it as stale and re-runs it)", flush=True)
         done += 1
-    states = _point_states(study)
-    running = sum(TrialState.RUNNING in s and TrialState.COMPLETE not in s for s in states.values())
-    complete = sum(TrialState.COMPLETE in s for s in states.values())
+    complete = sum(TrialState.COMPLETE in s for s in _point_states(study).values())
     print(
         f"ablate {grid.study} {grid.env_id}: {complete} of {len(grid.labels) * len(grid.seeds)} points complete,"
-        f" {running} running on other workers; this call ran {done}",
+        f" {_running_elsewhere(study)} running on other workers; this call ran {done}",
         flush=True,
     )
     return done
