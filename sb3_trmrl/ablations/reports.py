@@ -150,6 +150,7 @@ def _plot_report(result: dict[str, Any], output: Path, metaworld: bool) -> None:
             finals.plot([index - 0.3, index + 0.3], [np.mean(entry["final"])] * 2, color=color, linewidth=2)
     for number, (label, value) in enumerate(result["references"].items()):
         finals.axhline(value, color="0.4", linestyle=("--", ":", "-.")[number % 3], linewidth=1, label=label)
+    finals.margins(y=0.15)  # a reference line at the edge of the data stays clear of the frame and the legend
     metric = "success rate" if metaworld else "return per trial"
     curves.set(
         title=f"{result['study']} ablation on {result['env_id']}: meta-training\nmean over seeds, band: 95 % bootstrap",
