@@ -95,6 +95,9 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
     assert (folder / "model.zip").exists() and (folder / "meta_test.json").exists()
     main(["evaluate", str(folder / "model.zip"), ENV_ID, "--n-tasks", "1", "--n-episodes", "1"])
     capsys.readouterr()
+    main(["plot", str(folder)])  # its training curve and its held-out meta-test (meta_test.json)
+    assert {"learning_curve.png", "adaptation.png", "online_reward.png"} <= {p.name for p in (folder / "plots").iterdir()}
+    capsys.readouterr()
     main([*command, "--status"])
     lines = capsys.readouterr().out.splitlines()
     assert lines[1].split()[:5] == ["1", "0", "complete", "1.28k", "/"] and lines[-1].startswith("2 of 2 points complete")
