@@ -493,7 +493,7 @@ COMMITTED = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "ab
 
 
 def _reports_of_committed_journals() -> list[Path]:
-    """The committed reports whose command names a committed journal (the grids that run across sessions)."""
+    """The committed reports whose command names a committed journal (grids that outlive their machines)."""
     reports = []
     for path in sorted(COMMITTED.glob("*.json")):
         command = shlex.split(json.loads(path.read_text())["command"])
