@@ -24,6 +24,7 @@ from optuna.distributions import CategoricalDistribution
 from optuna.trial import TrialState, create_trial
 
 from sb3_trmrl.ablations import AblationStudy, point_status, report, run_points, runner, study_variants
+from sb3_trmrl.ablations.reports import add_statistics
 from sb3_trmrl.ablations.results import PROGRESS_ATTR, PointResult, point_results, result_key, store_results
 from sb3_trmrl.ablations.runner import requeue_failed
 from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy
@@ -77,7 +78,8 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
     main([*command, "--report", "r.json"])
     report = json.loads((tmp_path / "r.json").read_text())
     assert set(report) == {
-        "study", "env_id", "budget_steps", "metric", "variants", "separated", "references", "command", "machine"
+        "study", "env_id", "budget_steps", "metric", "variants", "claim", "comparisons", "trend", "references",
+        "command", "machine"
     }  # fmt: skip
     assert report["study"] == "heads" and report["budget_steps"] == 1280
     assert [v["label"] for v in report["variants"]] == ["1", "2"]
@@ -85,10 +87,15 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
         assert variant["seeds"] == [0] and len(variant["final"]) == 1
         assert len(variant["curves"]) == 1 and len(variant["curves"][0]) == len(variant["steps"])
         assert variant["steps"][-1] == 1280
-        assert variant["summary"]["final"] == {"mean": variant["final"][0], "interval": None}  # one seed: no interval
+        one = {"n": 1, "mean": variant["final"][0], "mean_ci95": None, "iqm": variant["final"][0], "iqm_ci95": None}
+        assert variant["summary"]["final"] == one  # one seed: no interval
         assert len(variant["end_of_training"]) == 1
         assert len(variant["train_seconds"]) == 1 and variant["train_seconds"][0] >= 0  # SB3 logs whole seconds
-    assert report["separated"] == {"final": [], "end_of_training": []}
+    # heads 2 above 1 is the paper's claim; one seed each carries no verdict
+    assert [(c["a"], c["b"], c["measure"], c["verdict"]) for c in report["comparisons"]] == [
+        ("2", "1", measure, "inconclusive at 1 seed") for measure in ("final", "end_of_training")
+    ]
+    assert report["trend"]["n_points"] == 2 and report["trend"]["verdict"] == "inconclusive at 2 points"
     assert (tmp_path / "r.png").stat().st_size > 10_000
     # each point is an ordinary run folder
     folder = tmp_path / "logs" / "ablations" / f"heads_{ENV_ID}" / "2" / "trmrl" / f"{ENV_ID}_0"
@@ -147,6 +154,16 @@ def test_a_point_that_another_study_ran_is_copied_not_trained(tmp_path, monkeypa
     for bad in (["oracle"], ["oracle=nan"], ["oracle=1", "oracle=2"]):
         with pytest.raises(SystemExit):
             main(["ablate", "tfixup", ENV_ID, *common, "--report", "r.json", *(f"--reference={x}" for x in bad)])
+
+
+def test_a_report_of_a_grid_no_worker_started_is_refused(tmp_path, monkeypatch):
+    """The flags of a grid left out: the default grid is another study, so no empty report is written."""
+    monkeypatch.chdir(tmp_path)
+    grid = ["--values", "1", "--seeds", "0", "--budget", "1280"]
+    main(["ablate", "heads", ENV_ID, *grid, "--storage", "s.log", "--log-folder", "logs"])
+    with pytest.raises(SystemExit, match=r"No study 'ablate-heads-.*-1000000' in 's.log': no worker has started"):
+        main(["ablate", "heads", ENV_ID, "--storage", "s.log", "--report", "r.json"])
+    assert not (tmp_path / "r.json").exists()
 
 
 def test_a_copy_keeps_the_order_of_a_resumed_runs_segments(tmp_path):
@@ -317,7 +334,8 @@ def test_the_storage_alone_holds_the_finished_points(tmp_path, monkeypatch, caps
     assert row[:5] == ["1", "0", "complete", "1.28k", "/"] and float(row[-1]) == pytest.approx(trial.value, rel=1e-3)
     # a damaged stored result stops no report: it is named, and so is the complete point it leaves out
     grid.open().set_user_attr(result_key("1", 0), {"steps": [1], "values": [1.0], "meta_test": {}})
-    main([*command, "--report", "damaged.json"])
+    with pytest.raises(SystemExit, match=r"No point of the study .* has a readable result: nothing to report"):
+        main([*command, "--report", "damaged.json"])  # its only point: no empty report
     out = capsys.readouterr().out
     assert "the stored result of 1, seed 0 cannot be read" in out
     assert "1, seed 0 is complete but its result is neither stored nor here: not reported" in out
@@ -519,9 +537,21 @@ def test_a_committed_report_is_rebuilt_from_its_committed_journal(committed, tmp
             command += [option, str(value)]
     main(command)
     rebuilt = json.loads((tmp_path / "r.json").read_text())
-    for key in ("study", "env_id", "budget_steps", "separated", "references"):
+    for key in ("study", "env_id", "budget_steps", "claim", "comparisons", "trend", "references"):
         assert rebuilt[key] == expected[key], key
     for ours, theirs in zip(rebuilt["variants"], expected["variants"], strict=True):
         for key in ("label", "params", "seeds", "steps", "final", "end_of_training", "summary", "train_seconds"):
             assert ours[key] == theirs[key], (ours["label"], key)
         assert np.allclose(ours["curves"], theirs["curves"], atol=1e-6)
+
+
+@pytest.mark.parametrize("committed", sorted(COMMITTED.glob("*.json")), ids=lambda path: path.name)
+def test_a_committed_reports_statistics_follow_from_its_per_seed_values(committed):
+    """Every committed report, journal or not: its summaries, comparisons and trend are its seeds' statistics."""
+    expected = json.loads(committed.read_text())
+    stripped = {key: value for key, value in expected.items() if key not in ("claim", "comparisons", "trend")}
+    stripped["variants"] = [{k: v for k, v in variant.items() if k != "summary"} for variant in expected["variants"]]
+    rebuilt = add_statistics(stripped)
+    for key in ("claim", "comparisons", "trend"):
+        assert rebuilt[key] == expected[key], key
+    assert [v["summary"] for v in rebuilt["variants"]] == [v["summary"] for v in expected["variants"]]
