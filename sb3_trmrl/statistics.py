@@ -324,6 +324,7 @@ def compare_pairs(
     claims: Sequence[tuple[str, str]] = (),
     reps: int = BOOTSTRAP_REPS,
     seed: int = 0,
+    claimed_only: bool = False,
 ) -> list[dict[str, Any]]:
     """
     Every pair of variants on one measure, Holm-corrected as one family.
@@ -336,6 +337,7 @@ def compare_pairs(
     :param claims: the pairs ``(a, b)`` that the claim ranks a above b
     :param reps: bootstrap resamples of the intervals
     :param seed: the bootstraps' and Monte-Carlo tests' seed
+    :param claimed_only: compare only the pairs a claim ranks (the family Holm corrects over is then the claims)
     :return: per pair ``a``, ``b``, ``measure``, ``claim`` (``"a > b"`` or ``None``), ``n_a``, ``n_b``,
         ``mean_difference`` (a - b), ``ci95``, ``probability_of_improvement``, ``poi_ci95``, ``p_value``, ``p_holm``,
         ``smallest_p`` (what these seed counts can reach), ``seeds_for_80_power`` (per variant, at alpha / family
@@ -346,6 +348,8 @@ def compare_pairs(
     rows: list[dict[str, Any]] = []
     for first, second in itertools.combinations(labels, 2):
         claimed = (second, first) in ranked or (first, second) in ranked
+        if claimed_only and not claimed:
+            continue
         a, b = (second, first) if (second, first) in ranked else (first, second)
         x, y = np.asarray(variants[a], dtype=float), np.asarray(variants[b], dtype=float)
         poi, poi_interval = probability_of_improvement(x, y, reps, seed)

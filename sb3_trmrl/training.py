@@ -229,7 +229,8 @@ class Run:
         """
         Path of the VecNormalize stats saved with a model of this run (default: the final model).
 
-        :param model_path: ``model.zip``, ``best/best_model.zip`` or a checkpoint of this run
+        :param model_path: ``model.zip``, ``best/best_model.zip``, a checkpoint of this run, or ``<env_id>.zip`` of an
+            agent folder
         :raises ValueError: when the run normalises observations but the stats are missing
         """
         path = Path(model_path) if model_path is not None else self.folder / "model.zip"
@@ -238,6 +239,8 @@ class Run:
             stats = path.with_name(f"rl_model_vecnormalize_{match.group(1)}_steps.pkl")
         elif path.name == "best_model.zip":
             stats = path.with_name("best_model_vecnormalize.pkl")
+        elif path.name == f"{self.env_id}.zip":  # an agent in the RL Zoo's layout (sb3_trmrl.agents)
+            stats = path.parent / self.env_id / "vecnormalize.pkl"
         else:
             stats = path.with_name("vecnormalize.pkl")
         if stats.exists():

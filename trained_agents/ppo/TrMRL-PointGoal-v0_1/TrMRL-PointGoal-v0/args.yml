@@ -1,0 +1,4 @@
+algo: ppo
+env: TrMRL-PointGoal-v0
+env_kwargs: null
+seed: 0
