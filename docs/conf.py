@@ -10,6 +10,7 @@ sys.path.insert(0, str(ROOT))
 
 project = "sb3_trmrl"
 author = "sb3_trmrl developers"
+copyright = "2026, sb3_trmrl developers"
 release = (ROOT / "sb3_trmrl" / "version.txt").read_text().strip()
 extensions = ["myst_parser", "sphinx.ext.autodoc", "sphinx.ext.napoleon", "sphinx.ext.viewcode"]
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}

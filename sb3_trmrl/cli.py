@@ -9,7 +9,7 @@ import sys
 import time
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -165,7 +165,36 @@ def torch_device(text: str) -> str:
         check_device(text)
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
+    import torch as th
+
+    if text.startswith("cuda") and not th.cuda.is_available():  # SB3 would train on the CPU and say nothing
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: CUDA is not available on this machine (torch {th.__version__}); use --device cpu or auto"
+        )
     return text
+
+
+def env_steps(text: str) -> int:
+    """
+    A command-line number of env steps: a whole number, written as the yaml files do (``10000``, ``1e4``, ``2e6``).
+
+    :param text: the argument
+    :raises argparse.ArgumentTypeError: naming the bad value
+    """
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (1 <= value < float("inf") and value == int(value)):
+        raise argparse.ArgumentTypeError(f"not a whole number of env steps >= 1: {text!r} (10000, 1e4, 2e6)")
+    return int(value)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line naming the command's ``--help``, not its usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def add_device_argument(parser: argparse.ArgumentParser) -> None:
@@ -297,8 +326,25 @@ def _main_job(args: argparse.Namespace) -> None:
             f"Memoryless bound: {bound:.2f} per episode (the best any policy that ignores its rewards can expect). "
             f"TrMRL: {returns.min():.2f} to {returns.max():.2f} per episode: {verdict}."
         )
+    _print_online_adaptation(result.reward_per_step, protocol.n_episodes, bound)
     for path in plot_run(run.folder):
         print(f"Wrote {path}")
+
+
+def _print_online_adaptation(reward_per_step: list[float], n_episodes: int, bound: float | None) -> None:
+    """
+    What adapts when the table's episodes are all alike: the reward per step within episode 1, its first steps (the
+    window empty, the task unknown) against its last (the task inferred from the rewards in the window).
+    """
+    steps = len(reward_per_step) // n_episodes
+    quarter = max(1, steps // 4)
+    first, last = np.mean(reward_per_step[:quarter]), np.mean(reward_per_step[steps - quarter : steps])
+    print(
+        f"Adaptation within an episode (mean reward per step over the tasks): steps 1-{quarter}: {first:.2f}, steps "
+        f"{steps - quarter + 1}-{steps}: {last:.2f}"
+        + (f"; a memoryless policy's bound averages {bound / steps:.2f} per step" if bound is not None else "")
+        + ". The window is cleared at every episode, so each episode adapts anew and the table's rows are alike."
+    )
 
 
 def _add_meta_test_arguments(parser: argparse.ArgumentParser, n_episodes: int | None) -> None:
@@ -343,10 +389,12 @@ def _add_meta_test_arguments(parser: argparse.ArgumentParser, n_episodes: int | 
 
 
 def _parser() -> argparse.ArgumentParser:
+    from sb3_trmrl import __version__
     from sb3_trmrl.training import METHODS
 
-    parser = argparse.ArgumentParser(prog="sb3-trmrl", description="TrMRL meta-RL on Stable-Baselines3")
-    commands = parser.add_subparsers(dest="command", required=True)
+    parser = OneLineParser(prog="sb3-trmrl", description="TrMRL meta-RL on Stable-Baselines3")
+    parser.add_argument("--version", action="version", version=f"sb3-trmrl {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
     train = commands.add_parser("train", help="train from a zoo config (checkpoints, TensorBoard, resume)")
     train.add_argument("env_id")
@@ -354,7 +402,10 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--conf-file", default=None, help="RL-Zoo yaml file (default: the method's file in zoo_configs/)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument(
-        "--timesteps", type=int, default=None, help="total env steps (default: the config's n_timesteps; --resume: the run's)"
+        "--timesteps",
+        type=env_steps,
+        default=None,
+        help="total env steps, e.g. 1e5 (default: the config's n_timesteps; --resume: the run's)",
     )
     train.add_argument("--log-folder", default="logs")
     train.add_argument("--save-freq", type=int, default=50_000, help="checkpoint every N env steps")
@@ -417,7 +468,7 @@ def _parser() -> argparse.ArgumentParser:
 
     job = commands.add_parser("main", help="the README's main job: train + meta-evaluate + plot on the default task")
     job.add_argument("--env-id", default=MAIN_ENV_ID)
-    job.add_argument("--timesteps", type=int, default=None)
+    job.add_argument("--timesteps", type=env_steps, default=None, help="total env steps, e.g. 2e5")
     job.add_argument("--seed", type=int, default=0)
     job.add_argument("--log-folder", default="logs")
     job.add_argument("--eval-freq", type=int, default=50_000)
@@ -452,5 +503,6 @@ def main(argv: list[str] | None = None) -> None:
     except USER_ERRORS as error:
         if os.environ.get("SB3_TRMRL_TRACEBACK"):
             raise
-        message = error.args[0] if isinstance(error, KeyError) and error.args else error
+        message = error.args[0] if isinstance(error, KeyError) and error.args else str(error)
+        message = message.split(" was raised from the environment creator for ")[0]  # gymnasium's suffix: noise here
         raise SystemExit(f"sb3-trmrl: error: {message}") from None

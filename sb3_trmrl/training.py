@@ -652,7 +652,10 @@ def train(
     extra_callbacks = _extra_callbacks(callback)
     if max_time_s is not None:  # before anything is built or written: a bad limit must not cost a run folder
         check_max_time(max_time_s)
-    start = _start_run(env_id, method, conf_file, seed, n_timesteps, log_folder, resume, overrides or {})
+    overrides = dict(overrides or {})
+    if isinstance(overrides.get("env_kwargs"), str) and overrides["env_kwargs"].startswith("dict("):
+        overrides["env_kwargs"] = evaluate_string(overrides["env_kwargs"])  # as policy_kwargs: dict(...) is taken
+    start = _start_run(env_id, method, conf_file, seed, n_timesteps, log_folder, resume, overrides)
     try:
         start.run.algo_kwargs()  # a resume's overrides, before the envs are built (a new run's were checked whole)
         model = _build_model(start, device, verbose)

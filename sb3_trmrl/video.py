@@ -39,6 +39,8 @@ def record_trial(
     normalization: VecNormalize | str | None = None,
     wrapper_class: Callable[[gym.Env], gym.Env] | None = None,
     fps: int | None = None,
+    caption: Callable[[gym.Env, int], str] | None = None,
+    scale: float = 1.0,
 ) -> dict[str, Any]:
     """
     Render the trial that :func:`sb3_trmrl.evaluate_meta` plays as its ``task``-th of ``n_tasks`` tasks (same
@@ -63,6 +65,9 @@ def record_trial(
     :param wrapper_class: the observation wrapper the model was trained with (baselines), or None
     :param fps: frames per second (default: the env's ``render_fps``; a GIF keeps every k-th frame when its
         delay would be under 20 ms)
+    :param caption: ``caption(env, step)`` -> a text written on the frame of the trial's step ``step`` (e.g. the
+        target and the achieved velocity, from ``env.unwrapped``), or None
+    :param scale: the frames' size, a fraction of the rendered size (a GIF for a web page: 0.5)
     :return: ``{"output", "task", "episode_returns", "episode_successes", "frames"}`` (frames written)
     """
     try:
@@ -79,6 +84,8 @@ def record_trial(
         raise ValueError(f"task must be an int in [0, {n_tasks}) (n_tasks={n_tasks}), got {task!r}")
     if fps is not None:
         check_positive_int("fps", fps)
+    if not 0 < scale <= 1:
+        raise ValueError(f"scale must be in (0, 1], got {scale!r}")
     path = Path(output)
     if path.suffix.lower() not in VIDEO_SUFFIXES:
         raise ValueError(f"Video output must end in one of {VIDEO_SUFFIXES}, got {str(path)!r}")
@@ -102,14 +109,22 @@ def record_trial(
         devices = [model.device.index or 0] if model.device.type == "cuda" else []
         with imageio.get_writer(path, **timing) as writer, th.random.fork_rng(devices=devices):  # type: ignore[arg-type]
             th.manual_seed(seed)
-            summary = _play(model, vec_env, env, writer, stride, deterministic, seed + task)
+            summary = _play(model, vec_env, env, writer, stride, deterministic, seed + task, caption, scale)
     finally:
         vec_env.close()
     return {"output": str(path), **summary}
 
 
 def _play(
-    model: BaseAlgorithm, vec_env: VecEnv, env: gym.Env, writer: Any, stride: int, deterministic: bool, seed: int
+    model: BaseAlgorithm,
+    vec_env: VecEnv,
+    env: gym.Env,
+    writer: Any,
+    stride: int,
+    deterministic: bool,
+    seed: int,
+    caption: Callable[[gym.Env, int], str] | None = None,
+    scale: float = 1.0,
 ) -> dict[str, Any]:
     """
     Play one trial with the meta-test's own rollout (:func:`~sb3_trmrl.evaluation.task_rollout`), appending every
@@ -119,7 +134,7 @@ def _play(
 
     def render(step: int) -> None:
         if step % stride == 0:
-            writer.append_data(_frame(env))
+            writer.append_data(_captioned(_frame(env), caption(env, step) if caption else None, scale))
             written[0] += 1
 
     info: dict[str, Any] = {}
@@ -131,6 +146,25 @@ def _play(
         "episode_successes": info.get("episode_successes"),
         "frames": written[0],
     }
+
+
+def _captioned(frame: np.ndarray, text: str | None, scale: float) -> np.ndarray:
+    """``frame`` resized by ``scale``, with ``text`` in its top-left corner on a dark band (Pillow, part of matplotlib)."""
+    if text is None and scale == 1:
+        return frame
+    from PIL import Image, ImageDraw
+
+    image = Image.fromarray(frame)
+    if scale != 1:
+        image = image.resize(
+            (max(1, round(image.width * scale)), max(1, round(image.height * scale))), Image.Resampling.BILINEAR
+        )
+    if text:
+        draw = ImageDraw.Draw(image)
+        _, _, right, bottom = draw.multiline_textbbox((4, 4), text)
+        draw.rectangle((0, 0, right + 4, bottom + 4), fill=(0, 0, 0))
+        draw.multiline_text((4, 4), text, fill=(255, 255, 255))
+    return np.asarray(image)
 
 
 def _frame(env: gym.Env) -> np.ndarray:

@@ -1,0 +1,58 @@
+"""
+README's animation: the shipped HalfCheetahVel agent on one held-out velocity, one trial of two episodes in
+sequence, the target and the achieved velocity written on every frame (``record_trial(caption=...)``).
+
+MuJoCo renders through OpenGL: on a headless machine without a GPU, ``MUJOCO_GL=osmesa`` (Debian: libosmesa6).
+
+Usage:
+  MUJOCO_GL=osmesa python benchmarks/agent_gif.py --task 13 --output benchmarks/results/halfcheetahvel/agent.gif
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import gymnasium as gym
+
+from sb3_trmrl.agents import AGENTS_FOLDER, agent_folder
+from sb3_trmrl.training import Run
+from sb3_trmrl.video import record_trial
+
+ENV_ID = "TrMRL-HalfCheetahVel-v0"
+#: steps of one HalfCheetahVel episode
+EPISODE_STEPS = 200
+
+
+def velocity_caption(env: gym.Env, step: int) -> str:
+    """The target velocity, the cheetah's forward velocity now, and where in the trial the frame is."""
+    cheetah = env.unwrapped
+    target, velocity = cheetah._goal_velocity, float(cheetah.data.qvel[0])  # type: ignore[attr-defined]
+    episode, t = divmod(step, EPISODE_STEPS)
+    return f"target {target:.2f} m/s   velocity {velocity:+.2f} m/s\nepisode {episode + 1} of 2, step {t + 1}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--task", type=int, default=13, help="which of the 20 held-out tasks (default 13)")
+    parser.add_argument("--output", type=Path, required=True, help="a .gif")
+    parser.add_argument("--scale", type=float, default=0.5, help="frame size, a fraction of MuJoCo's 480 x 480")
+    args = parser.parse_args()
+    path = agent_folder(ENV_ID, AGENTS_FOLDER) / f"{ENV_ID}.zip"
+    run = Run.of_model(path)
+    assert run is not None, f"{path} is not a shipped agent"
+    summary = record_trial(
+        run.load_model(path, "cpu"),
+        ENV_ID,
+        args.output,
+        task=args.task,
+        n_episodes=2,
+        caption=velocity_caption,
+        scale=args.scale,
+        **run.meta_test_kwargs(path),
+    )
+    print(summary, f"{args.output.stat().st_size / 1e6:.2f} MB")
+
+
+if __name__ == "__main__":
+    main()
