@@ -54,7 +54,7 @@ import torch as th
 
 import sb3_trmrl
 from sb3_trmrl import ENV_IDS
-from sb3_trmrl.cli import duration, key_values
+from sb3_trmrl.arguments import duration, key_values
 from sb3_trmrl.evaluation import (
     META_EVAL_LOG,
     META_TEST_PROTOCOLS,

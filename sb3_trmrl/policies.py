@@ -107,7 +107,7 @@ class TrMRLPolicy(ActorCriticPolicy):
     :param n_layers: encoder layers L
     :param dim_feedforward: FFN hidden size
     :param tfixup: T-Fixup initialisation (paper); False gives the official code's standard init (Xavier-uniform on
-        every encoder matrix, :func:`sb3_trmrl.init.standard_init_`)
+        every encoder matrix, :func:`sb3_trmrl.initialization.standard_init_`)
     :param layer_norm: None (paper), ``"pre"`` or ``"post"`` (the paper's ablation: ``tfixup=False`` + LayerNorm)
     :param init_std: initial policy std (paper: 0.2 HalfCheetahVel, 0.5 Dir/Ant, 1.0 MetaWorld)
     :param value_function: one of :data:`VALUE_FUNCTIONS`

@@ -11,7 +11,7 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from sb3_trmrl.init import standard_init_, tfixup_init_
+from sb3_trmrl.initialization import standard_init_, tfixup_init_
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, check_window_space
 from sb3_trmrl.utils import check_choice, check_positive_int
 
@@ -215,7 +215,7 @@ class TrMRLExtractor(BaseFeaturesExtractor):
 
     φ embeds each token of the window, sinusoidal positions are added, ``n_layers`` causal encoder layers
     refine them, and the output at the current token is the feature vector. Initialised with T-Fixup
-    (:func:`sb3_trmrl.init.tfixup_init_`) unless ``tfixup=False``.
+    (:func:`sb3_trmrl.initialization.tfixup_init_`) unless ``tfixup=False``.
 
     >>> from sb3_trmrl.layout import TransitionLayout
     >>> space = TransitionLayout(obs_dim=2, action_dim=2).observation_space(5)
@@ -230,7 +230,7 @@ class TrMRLExtractor(BaseFeaturesExtractor):
     :param n_layers: encoder layers L
     :param dim_feedforward: FFN hidden size
     :param tfixup: T-Fixup initialisation (paper) instead of the official code's standard one (Xavier-uniform on every
-        encoder matrix, :func:`sb3_trmrl.init.standard_init_`)
+        encoder matrix, :func:`sb3_trmrl.initialization.standard_init_`)
     :param layer_norm: None (paper), ``"pre"`` or ``"post"``
     """
 

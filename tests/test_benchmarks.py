@@ -276,7 +276,7 @@ def test_overrides_merge_params_and_env_kwargs(learning: ModuleType) -> None:
 
 
 def test_key_values() -> None:
-    from sb3_trmrl.cli import key_values
+    from sb3_trmrl.arguments import key_values
 
     assert key_values(["velocity_range:(3,4)", "train_goals:'fresh'"], strings=False) == {
         "velocity_range": (3, 4),

@@ -6,7 +6,8 @@ import pytest
 import torch as th
 
 import sb3_trmrl
-from sb3_trmrl.cli import _print_online_adaptation, env_steps, main
+from sb3_trmrl.arguments import env_steps
+from sb3_trmrl.cli import _print_online_adaptation, main
 
 
 def test_version(capsys):

@@ -17,7 +17,8 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_trmrl import TRANSITIONS_KEY
-from sb3_trmrl.cli import duration, main
+from sb3_trmrl.arguments import duration
+from sb3_trmrl.cli import main
 from sb3_trmrl.training import CONFIG_DIR, CheckpointAfterUpdateCallback, Run, load_hyperparams, train
 
 ENV_ID = "TrMRL-PointGoal-v0"

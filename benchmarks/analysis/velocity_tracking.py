@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_trmrl.cli import key_values
+from sb3_trmrl.arguments import key_values
 from sb3_trmrl.evaluation import frozen_normalization, make_eval_vec_env, task_rollout
 from sb3_trmrl.plots import pyplot, save_with_side_legend
 from sb3_trmrl.training import Run

@@ -11,7 +11,7 @@ from sb3_trmrl.ablations.grid import STUDIES, AblationStudy, base_entry, study_v
 from sb3_trmrl.ablations.reports import report
 from sb3_trmrl.ablations.runner import run_points
 from sb3_trmrl.ablations.status import print_status
-from sb3_trmrl.cli import OneLineParser, add_device_argument
+from sb3_trmrl.arguments import OneLineParser, add_device_argument
 from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL
 
 __all__ = ["main"]

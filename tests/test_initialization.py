@@ -1,4 +1,4 @@
-"""T-Fixup and standard-init weight statistics against the formulas of sb3_trmrl.init."""
+"""T-Fixup and standard-init weight statistics against the formulas of sb3_trmrl.initialization."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import pytest
 import torch as th
 
-from sb3_trmrl.init import embedding_std, layer_scale
+from sb3_trmrl.initialization import embedding_std, layer_scale
 from sb3_trmrl.layout import TransitionLayout
 from sb3_trmrl.torch_layers import TrMRLExtractor
 
