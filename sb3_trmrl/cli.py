@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 import warnings
@@ -19,6 +20,11 @@ __all__ = ["main"]
 
 #: the main job's task and budget: see the README ("Quick start")
 MAIN_ENV_ID = "TrMRL-PointGoal-v0"
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    """SIGTERM as Ctrl-C: training stops with its message on how to resume."""
+    raise KeyboardInterrupt
 
 
 def _load_any(path: str, device: str) -> Any:
@@ -163,6 +169,7 @@ def _train(args: argparse.Namespace) -> Path:
 
     trial_params, extra = _trial_hyperparams(args)
     start = time.perf_counter()
+    signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: the same message and checkpoint as Ctrl-C
     _, run = train(
         args.env_id,
         method=args.method,
@@ -313,7 +320,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     train.add_argument("--log-folder", default="logs")
     train.add_argument("--save-freq", type=int, default=50_000, help="checkpoint every N env steps")
-    train.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
+    train.add_argument(
+        "--resume",
+        nargs="?",
+        const=True,
+        default=False,
+        metavar="RUN_FOLDER",
+        help="continue from the latest run folder's newest checkpoint, or from RUN_FOLDER's",
+    )
     train.add_argument(
         "--max-time",
         type=duration,
@@ -404,6 +418,8 @@ def main(argv: list[str] | None = None) -> None:
             return
         args = _parser().parse_args(argv)
         args.handler(args)
+    except KeyboardInterrupt:  # training said how to resume
+        raise SystemExit(130) from None
     except USER_ERRORS as error:
         if os.environ.get("SB3_TRMRL_TRACEBACK"):
             raise

@@ -14,6 +14,7 @@ import inspect
 import os
 import re
 import shutil
+import sys
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -385,10 +386,19 @@ class _Start:
 
 
 def _resumed_run(
-    base: Path, env_id: str, method: str, seed: int, overrides: dict[str, Any], n_timesteps: int | None
+    base: Path,
+    env_id: str,
+    method: str,
+    seed: int,
+    overrides: dict[str, Any],
+    n_timesteps: int | None,
+    folder: Path | None = None,
 ) -> _Start:
-    """The latest run folder of ``base``, claimed, with its saved settings and budget and its newest loadable checkpoint."""
-    folder = (numbered_run_folders(base) or [base])[-1]
+    """
+    ``folder`` (default: the latest run folder of ``base``), claimed, with its saved settings and budget and its newest
+    loadable checkpoint.
+    """
+    folder = folder if folder is not None else (numbered_run_folders(base) or [base])[-1]
     if not (folder / CONFIG_FILE).exists():
         raise ValueError(f"--resume: no run to resume in {folder} (no {CONFIG_FILE})")
     lock = RunFolderLock(folder).acquire()
@@ -401,8 +411,15 @@ def _resumed_run(
             raise ValueError(f"--resume: no checkpoint that loads in {folder / 'checkpoints'}")
         if checkpoint.stats_path is not None and not normalizes:
             raise ValueError(f"{checkpoint.stats_path} holds VecNormalize stats but the run's config has no 'normalize'")
+        if config.get("env_id") not in (None, env_id):
+            raise ValueError(f"--resume {folder}: the run there trains {config['env_id']!r}, not {env_id!r}")
         saved_total = config.get("n_timesteps")
         total = n_timesteps if n_timesteps is not None else int(saved_total or float(hyperparams.get("n_timesteps", 1e6)))
+        if total < checkpoint.steps:  # nothing would train, and config.yml would claim a budget the model exceeds
+            raise ValueError(
+                f"--resume --timesteps {total}: the run in {folder} has trained {checkpoint.steps} env steps already"
+                f" ({checkpoint.model_path.name}); give a budget of at least {checkpoint.steps}"
+            )
         _check_sizes(hyperparams)  # overrides of the resume included
         check_env_steps("n_timesteps", total)
         hyperparams = _fit_decay(hyperparams, total)  # a resume to another budget: the decay counts the new updates
@@ -458,14 +475,15 @@ def _start_run(
     seed: int,
     n_timesteps: int | None,
     log_folder: str | os.PathLike,
-    resume: bool,
+    resume: bool | str | os.PathLike,
     overrides: dict[str, Any],
 ) -> _Start:
     """Step 1 of :func:`train`: the run folder (new or resumed, claimed atomically), its settings and its budget."""
     algo, default_conf = METHODS[method]
     base = Path(log_folder) / method / f"{env_id.split(':')[-1]}_{seed}"
     if resume:
-        return _resumed_run(base, env_id, method, seed, overrides, n_timesteps)
+        folder = None if resume is True else Path(resume)
+        return _resumed_run(base, env_id, method, seed, overrides, n_timesteps, folder)
     hyperparams = {**load_hyperparams(conf_file or CONFIG_DIR / default_conf, env_id), **overrides}
     _check_config(Run(env_id, method, algo, hyperparams, seed, base))  # before the folder is claimed
     return _new_run(base, env_id, method, algo, seed, hyperparams, n_timesteps)
@@ -585,7 +603,7 @@ def train(
     n_timesteps: int | None = None,
     log_folder: str | os.PathLike = "logs",
     save_freq: int = 50_000,
-    resume: bool = False,
+    resume: bool | str | os.PathLike = False,
     progress_bar: bool = True,
     device: str = "auto",
     verbose: int = 1,
@@ -613,7 +631,9 @@ def train(
     :param save_freq: checkpoint every ``save_freq`` env steps, after the policy update at or past each multiple
         (:class:`CheckpointAfterUpdateCallback`: a resume loses no collected steps)
     :param resume: continue the latest run of ``(method, env_id, seed)`` from its newest checkpoint that loads (model,
-        optimizer, VecNormalize stats, step count; the run's saved config and budget, plus ``overrides``); without it
+        optimizer, VecNormalize stats, step count; the run's saved config and budget, plus ``overrides``), or the run
+        folder given (a path: ``<env_id>_<seed>`` while a later ``_<k>`` exists, say); a budget below the steps
+        the checkpoint holds is refused; without it
         a new run goes to ``<env_id>_<seed>``, or the next ``<env_id>_<seed>_<k>`` that holds no model and that no live
         process uses (:func:`sb3_trmrl.run_folders.claim_new_run_folder`)
     :param progress_bar: show SB3's progress bar
@@ -668,12 +688,20 @@ def train(
         }
         checkpoints, callbacks = _make_callbacks(start, model.n_envs, save_freq, max_time_s, meta_eval, verbose)
         callbacks += extra_callbacks
-        model.learn(
-            _steps_to_learn(model, start.total),
-            callback=CallbackList(callbacks),
-            reset_num_timesteps=start.checkpoint is None,
-            progress_bar=progress_bar,
-        )
+        try:
+            model.learn(
+                _steps_to_learn(model, start.total),
+                callback=CallbackList(callbacks),
+                reset_num_timesteps=start.checkpoint is None,
+                progress_bar=progress_bar,
+            )
+        except KeyboardInterrupt:  # Ctrl-C, or SIGTERM under sb3-trmrl train: say how to go on
+            print(
+                f"\nInterrupted after {model.num_timesteps} env steps; the last checkpoint is in "
+                f"{start.run.folder / 'checkpoints'}. Resume with: sb3-trmrl train {env_id} --resume {start.run.folder}",
+                file=sys.stderr,
+            )
+            raise
         _finish(model, start.run, start.total, checkpoints, verbose)
     finally:
         start.lock.release()

@@ -621,3 +621,33 @@ def test_a_config_yml_that_train_did_not_write_is_named(tmp_path):
     (tmp_path / "config.yml").write_text(yaml.safe_dump({**saved, "algo": "pppo"}))
     with pytest.raises(ValueError, match=r"Unknown algo in .*config\.yml: 'pppo'; expected one of \['ppo', 'ppo_lstm'\]"):
         Run.from_folder(tmp_path)
+
+
+def test_resume_refuses_a_budget_below_the_steps_trained_and_takes_a_named_folder(tmp_path):
+    common = {"seed": 0, "log_folder": tmp_path, "save_freq": 80, "progress_bar": False, "verbose": 0}
+    _, first = train(ENV_ID, n_timesteps=160, overrides=TINY, **common)
+    _, second = train(ENV_ID, n_timesteps=160, overrides=TINY, **common)  # a finished run: a new folder, _0_2
+    assert second.folder.name == f"{ENV_ID}_0_2"
+    with pytest.raises(ValueError, match=r"--resume --timesteps 80: the run in .* has trained 160 env steps already"):
+        train(ENV_ID, n_timesteps=80, resume=True, **common)
+    assert yaml.safe_load((second.folder / "config.yml").read_text())["n_timesteps"] == 160, "nothing rewritten"
+    resumed, run = train(ENV_ID, n_timesteps=320, resume=first.folder, **common)  # the older run, by name
+    assert run.folder == first.folder and resumed.num_timesteps == 320
+    with pytest.raises(ValueError, match=r"the run there trains 'TrMRL-PointGoal-v0', not 'TrMRL-HalfCheetahVel-v0'"):
+        train("TrMRL-HalfCheetahVel-v0", n_timesteps=320, resume=first.folder, **common)
+
+
+def test_sigterm_stops_training_with_how_to_resume(tmp_path):
+    command = [
+        sys.executable, "-m", "sb3_trmrl", "train", ENV_ID, "--timesteps", "1e6", "--save-freq", "80",
+        "--log-folder", str(tmp_path), "--no-progress", "--verbose", "0", "--params", *_cli_params(TINY),
+    ]  # fmt: skip
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+    checkpoints = tmp_path / "trmrl" / f"{ENV_ID}_0" / "checkpoints"
+    deadline = time.monotonic() + 120
+    while not list(checkpoints.glob("rl_model_*_steps.zip")) and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.05)
+    process.terminate()
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert f"Resume with: sb3-trmrl train {ENV_ID} --resume {checkpoints.parent}" in err and "Traceback" not in err
