@@ -121,8 +121,9 @@ def fail_stale_trials(study: optuna.Study) -> None:
 
 def rdb_url(url: str) -> str:
     """
-    An RDB URL with an installed driver: ``postgresql://`` becomes ``postgresql+psycopg2://`` (the ``zoo`` extra's
-    driver) or ``postgresql+psycopg://`` (psycopg 3), whichever is installed; other URLs are kept.
+    An RDB URL with an installed driver: ``postgresql://`` becomes ``postgresql+psycopg://`` (psycopg 3, the ``zoo``
+    extra's driver and SQLAlchemy 2's default, so that the plain URL works in ``optuna.load_study`` and
+    optuna-dashboard too) or, where only psycopg2 is installed, ``postgresql+psycopg2://``; other URLs are kept.
 
     >>> rdb_url("sqlite:///study.db")
     'sqlite:///study.db'
@@ -133,13 +134,13 @@ def rdb_url(url: str) -> str:
     if not url.startswith(("postgresql://", "postgres://")):
         return url
     rest = url.split("://", 1)[1]
-    for module, dialect in (("psycopg2", "psycopg2"), ("psycopg", "psycopg")):
+    for module, dialect in (("psycopg", "psycopg"), ("psycopg2", "psycopg2")):
         try:
             __import__(module)
         except ImportError:
             continue
         return f"postgresql+{dialect}://{rest}"
-    raise ValueError(f"{url!r} needs a PostgreSQL driver: pip install 'sb3_trmrl[zoo]' (psycopg2-binary)")
+    raise ValueError(f"{url!r} needs a PostgreSQL driver: pip install 'sb3_trmrl[zoo]' (psycopg 3)")
 
 
 def storage_file_missing(storage: str | os.PathLike) -> bool:

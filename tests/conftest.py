@@ -76,7 +76,7 @@ def small_model() -> PPO:
 @pytest.fixture
 def postgres():
     """A throwaway PostgreSQL cluster on a free port (as user postgres when run as root), stopped and removed afterwards."""
-    pytest.importorskip("psycopg2")
+    pytest.importorskip("psycopg")
     binaries = Path("/usr/lib/postgresql/15/bin")
     as_root = os.geteuid() == 0
     if not (binaries / "initdb").exists() or (as_root and shutil.which("runuser") is None):

@@ -44,8 +44,8 @@ def test_storage_kinds(tmp_path):
         make_storage("study.db")
     with pytest.raises(ValueError, match="heartbeat_interval must be a positive number of seconds, got 0"):
         make_storage(tmp_path / "study.log", heartbeat_interval=0)
-    pytest.importorskip("psycopg2")
-    assert rdb_url("postgresql://user:pass@host/db") == "postgresql+psycopg2://user:pass@host/db"
+    pytest.importorskip("psycopg")
+    assert rdb_url("postgresql://user:pass@host/db") == "postgresql+psycopg://user:pass@host/db"
 
 
 def _kill_a_worker_mid_trial(storage: str) -> int:
@@ -79,6 +79,9 @@ def test_a_killed_workers_trial_is_rerun_sqlite(tmp_path):
 
 def test_a_killed_workers_trial_is_rerun_postgresql(postgres):
     _check_retry(postgres)  # the README's plain postgresql:// URL, with the zoo extra's driver
+    # the same plain URL in Optuna's own API (and so optuna-dashboard): SQLAlchemy's default driver is psycopg 3
+    summaries = optuna.get_all_study_summaries(storage=postgres)
+    assert summaries and optuna.load_study(study_name=summaries[0].study_name, storage=postgres).trials
 
 
 def _study_with_a_trmrl_trial(storage: str) -> None:
