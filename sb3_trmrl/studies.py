@@ -9,24 +9,26 @@ the next worker starts a trial, and :func:`retry_callback` queues it again with 
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from pathlib import Path
 from typing import Any
 
 import optuna
 from optuna.storages import BaseStorage, JournalStorage, RDBStorage
 from optuna.storages._heartbeat import BaseHeartbeat
-from optuna.storages.journal import JournalFileBackend
+from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
 from optuna.trial import FrozenTrial, TrialState
 
 __all__ = [
     "DEFAULT_HEARTBEAT_INTERVAL",
     "MAX_RETRY",
     "HeartbeatJournalStorage",
+    "RepairingJournalFileBackend",
     "fail_stale_trials",
     "load_trial",
     "make_storage",
@@ -42,6 +44,106 @@ DEFAULT_HEARTBEAT_INTERVAL = 60
 #: how often a killed worker's trial is re-run before it stays failed
 MAX_RETRY = 3
 _HEARTBEAT_ATTR = "heartbeat"
+
+
+#: the start of every line Optuna's journal writes (``json.dumps`` of a dict whose first key is ``op_code``)
+_ENTRY_START = b'{"op_code"'
+
+
+class RepairingJournalFileBackend(JournalFileBackend):
+    """
+    Optuna's journal file, robust to a writer killed in the middle of an append:
+
+    - the cut-off line (no line end) is moved to ``<file>.damaged`` before the next append, with a warning naming the
+      file and the line, so that the next entry does not join it (Optuna would append to it, and from then on every
+      reader fails with a JSON error naming neither file nor line);
+    - a line where that already happened (a cut-off entry, then a whole one) is read as its whole entry, with a
+      warning;
+    - any other damaged line is an error naming the file and the line.
+
+    Nothing finished is lost: a cut-off entry was never read by any worker (Optuna reads whole lines only).
+
+    :param path: the journal file
+    """
+
+    def __init__(self, path: str) -> None:
+        self._path = Path(path)
+        self._writers = JournalFileSymlinkLock(path)  # Optuna's default lock: the same file as other writers take
+        super().__init__(path, lock_obj=self._writers)
+        self._offsets: dict[int, int] = {0: 0}  # line number -> its byte offset, as Optuna's own reader keeps
+
+    def read_logs(self, log_number_from: int) -> Generator[dict[str, Any], None, None]:
+        with open(self._path, "rb") as file:
+            remaining = os.stat(self._path).st_size  # lines appended while this reads are left for the next read
+            start = 0
+            if log_number_from in self._offsets:
+                file.seek(self._offsets[log_number_from])
+                start = log_number_from
+                remaining -= self._offsets[log_number_from]
+            for number, line in enumerate(file, start=start):
+                remaining -= len(line)
+                if remaining < 0 or not line.endswith(b"\n"):  # being written, or cut off (moved aside on append)
+                    break
+                self._offsets.setdefault(number + 1, self._offsets[number] + len(line))
+                if number >= log_number_from:
+                    yield self._entry(line, number + 1)
+
+    def _entry(self, line: bytes, line_number: int) -> dict[str, Any]:
+        try:
+            return dict(json.loads(line))
+        except json.JSONDecodeError as error:
+            joined = line.rfind(_ENTRY_START)
+            if joined > 0:
+                try:
+                    entry = dict(json.loads(line[joined:]))
+                except json.JSONDecodeError:
+                    pass
+                else:
+                    warnings.warn(
+                        f"{self._path} line {line_number} starts with a cut-off entry (a writer killed in an append)"
+                        " that the next one joined: the cut-off part is skipped",
+                        stacklevel=2,
+                    )
+                    return entry
+            raise ValueError(
+                f"{self._path} line {line_number} is not a journal entry ({error}): the file is damaged beyond what"
+                " a killed writer leaves; restore it from a copy, or move the line out"
+            ) from None
+
+    def append_logs(self, logs: list[dict[str, Any]]) -> None:
+        text = "".join(json.dumps(log, separators=(",", ":")) + "\n" for log in logs)
+        self._writers.acquire()
+        try:
+            self._move_cut_off_line()
+            with open(self._path, "ab") as file:
+                file.write(text.encode("utf-8"))
+                file.flush()
+                os.fsync(file.fileno())
+        finally:
+            self._writers.release()
+
+    def _move_cut_off_line(self) -> None:
+        """Under the writers' lock: a last line without its line end was cut off by a kill: set it aside."""
+        path = self._path
+        if not path.exists() or path.stat().st_size == 0:
+            return
+        with open(path, "r+b") as file:
+            file.seek(-1, os.SEEK_END)
+            if file.read(1) == b"\n":
+                return
+            data = path.read_bytes()
+            cut = data.rfind(b"\n") + 1
+            with open(f"{path}.damaged", "ab") as aside:
+                aside.write(data[cut:] + b"\n")
+            file.truncate(cut)
+            file.flush()
+            os.fsync(file.fileno())
+        line_number = data[:cut].count(b"\n") + 1
+        warnings.warn(
+            f"{path} line {line_number} was cut off (a writer killed in an append): moved to "
+            f"{path}.damaged; every line before it is kept",
+            stacklevel=3,
+        )
 
 
 class HeartbeatJournalStorage(JournalStorage, BaseHeartbeat):
@@ -64,7 +166,7 @@ class HeartbeatJournalStorage(JournalStorage, BaseHeartbeat):
         failed_trial_callback: Callable[[optuna.Study, FrozenTrial], None] | None = None,
     ) -> None:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        super().__init__(JournalFileBackend(str(path)))
+        super().__init__(RepairingJournalFileBackend(str(path)))
         self._heartbeat_interval, self._grace_period = heartbeat_interval, grace_period
         self._failed_trial_callback = failed_trial_callback
 

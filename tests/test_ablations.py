@@ -555,3 +555,19 @@ def test_a_committed_reports_statistics_follow_from_its_per_seed_values(committe
     for key in ("claim", "comparisons", "trend"):
         assert rebuilt[key] == expected[key], key
     assert [v["summary"] for v in rebuilt["variants"]] == [v["summary"] for v in expected["variants"]]
+
+
+def test_a_worker_whose_points_all_fail_exits_non_zero_with_the_reason(tmp_path, monkeypatch):
+    """A full disk, say: each retry backs off, and the batch script sees a failure, not 'this call ran 4'."""
+
+    def disk_full(grid, trial, device):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(runner, "_train_point", disk_full)
+    sleeps: list[float] = []
+    monkeypatch.setattr(runner.time, "sleep", sleeps.append)
+    command = ["ablate", "heads", ENV_ID, "--values", "1", "--seeds", "0", "--budget", "1280"]
+    command += ["--storage", str(tmp_path / "s.log"), "--log-folder", str(tmp_path / "logs"), "--heartbeat-interval", "5"]
+    with pytest.raises(SystemExit, match=r"all 4 points this call ran failed; the last: OSError: \[Errno 28\] No space"):
+        main(command)
+    assert sleeps == [1.0, 2.0, 4.0, 5.0], "1, 2, 4 s, then at most one heartbeat interval"

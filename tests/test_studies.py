@@ -149,3 +149,47 @@ def test_a_retried_trial_counts_from_its_own_start_until_it_beats(tmp_path):
     assert storage._get_stale_trial_ids(study._study_id) == []
     time.sleep(2.5)  # no beat for longer than the grace period
     assert storage._get_stale_trial_ids(study._study_id) == [study.trials[0]._trial_id]
+
+
+def _journal_with_trials(path: Path, n_trials: int) -> None:
+    study = optuna.create_study(study_name="s", storage=make_storage(path))
+    study.optimize(lambda trial: trial.suggest_float("x", 0, 1), n_trials=n_trials)
+
+
+def test_a_journal_line_cut_by_a_kill_is_moved_aside_and_nothing_finished_is_lost(tmp_path):
+    """``truncate -s -7`` of the journal (a writer killed in an append), then workers go on."""
+    path = tmp_path / "s.log"
+    _journal_with_trials(path, 3)
+    lines = path.read_bytes().count(b"\n")
+    os.truncate(path, path.stat().st_size - 7)  # the last entry (trial 2's end) loses its last 7 bytes
+    study = optuna.load_study(study_name="s", storage=make_storage(path))  # readers skip the cut-off line
+    assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 2 + [TrialState.RUNNING]
+    with pytest.warns(UserWarning, match=rf"s\.log line {lines} was cut off .*: moved to .*s\.log\.damaged"):
+        study.optimize(lambda trial: trial.suggest_float("x", 0, 1), n_trials=1)  # the next append
+    assert (tmp_path / "s.log.damaged").read_bytes().count(b"\n") == 1
+    reread = optuna.load_study(study_name="s", storage=make_storage(path))
+    assert [t.state for t in reread.trials].count(TrialState.COMPLETE) == 3, "the two finished before, and the new one"
+    # a fresh process reads it: no JSON error
+    script = "import optuna, sys; from sb3_trmrl.studies import make_storage; "
+    script += "print(len(optuna.load_study(study_name='s', storage=make_storage(sys.argv[1])).trials))"
+    result = subprocess.run([sys.executable, "-c", script, str(path)], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "4"
+
+
+def test_a_line_that_a_writer_joined_to_a_cut_off_one_is_read_and_a_damaged_one_is_named(tmp_path):
+    """A journal whose cut-off line a writer joined (Optuna's own appends do): read, with a warning."""
+    from optuna.storages.journal import JournalFileBackend
+
+    path = tmp_path / "s.log"
+    _journal_with_trials(path, 2)
+    *before, last, _ = path.read_bytes().split(b"\n")
+    path.write_bytes(b"\n".join([*before, last[:-7] + last, b""]))  # the cut-off entry, then the same entry whole
+    plain = optuna.load_study(study_name="s", storage=JournalStorage(JournalFileBackend(str(path))))
+    assert plain.trials[1].state == TrialState.RUNNING  # Optuna's own reader drops the line: trial 1 never ends
+    with pytest.warns(UserWarning, match=r"s\.log line \d+ starts with a cut-off entry .*: the cut-off part is skipped"):
+        study = optuna.load_study(study_name="s", storage=make_storage(path))
+    assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 2
+    data = path.read_bytes().split(b"\n")
+    path.write_bytes(b"\n".join([data[0], b"not json", *data[1:]]))
+    with pytest.raises(ValueError, match=r"s\.log line 2 is not a journal entry .*: the file is damaged beyond"):
+        optuna.load_study(study_name="s", storage=make_storage(path))

@@ -9,7 +9,7 @@ import numpy as np
 
 from sb3_trmrl.ablations.grid import STUDIES, AblationStudy, base_entry, study_variants
 from sb3_trmrl.ablations.reports import report
-from sb3_trmrl.ablations.runner import run_points
+from sb3_trmrl.ablations.runner import PointsFailedError, run_points
 from sb3_trmrl.ablations.status import print_status
 from sb3_trmrl.arguments import OneLineParser, add_device_argument
 from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL
@@ -133,4 +133,7 @@ def main(argv: list[str] | None = None) -> None:
             + ", ".join(f"{v['label']} ({len(v['seeds'])} seeds)" for v in result["variants"])
         )
         return
-    run_points(grid, args.device, args.max_points, args.retry_failed, args.wait)
+    try:
+        run_points(grid, args.device, args.max_points, args.retry_failed, args.wait)
+    except PointsFailedError as error:
+        raise SystemExit(f"sb3-trmrl ablate: error: {error}") from None

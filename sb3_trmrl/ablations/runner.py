@@ -20,7 +20,11 @@ from sb3_trmrl.studies import fail_stale_trials, record_worker, retry_callback
 if TYPE_CHECKING:
     from stable_baselines3.common.callbacks import BaseCallback
 
-__all__ = ["requeue_failed", "run_points"]
+__all__ = ["PointsFailedError", "requeue_failed", "run_points"]
+
+
+class PointsFailedError(RuntimeError):
+    """Every point a worker ran failed (a full disk, a bad config): its batch script must see a non-zero exit."""
 
 
 def _point_states(study: optuna.Study) -> dict[tuple[str, int], list[TrialState]]:
@@ -220,6 +224,8 @@ def run_points(
         interval, and run any whose worker dies (its heartbeat goes stale); return once none runs. Without it a
         worker returns at once, and a point whose worker dies after that waits for the next call.
     :return: the number of points this call ran
+    :raises PointsFailedError: when every point this call ran failed (after its retries, each after a back-off of
+        1, 2, 4, ... seconds, at most one heartbeat interval), naming the last error
     """
     check_run_folders(grid)
     study = grid.open()
@@ -228,7 +234,16 @@ def run_points(
         fail_stale_trials(study)  # a dead worker's point with retries left is queued by its retry callback
         for label, seed in requeue_failed(grid, study):
             print(f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}: queued again", flush=True)
-    done, waited = 0, False
+    done, waited, failures = 0, False, 0
+    errors: list[str] = []
+
+    def objective(trial: optuna.Trial) -> float:
+        try:
+            return _train_point(grid, trial, device)
+        except Exception as error:  # Optuna fails the trial (catch=) and its callback queues the retry
+            errors.append(f"{type(error).__name__}: {error}")
+            raise
+
     while max_points is None or done < max_points:
         fail_stale_trials(study)  # a dead worker's point is queued again before the grid is read
         waiting = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
@@ -248,8 +263,9 @@ def run_points(
             label, seed = _PICK.choice(untried)
             study.enqueue_trial({"variant": label, "seed": seed})
         try:
+            before = len(errors)
             study.optimize(
-                lambda trial: _train_point(grid, trial, device),
+                objective,
                 n_trials=1,
                 catch=(Exception,),
                 callbacks=[_retry_failed],
@@ -262,10 +278,15 @@ def run_points(
                 raise
             print(f"ablate {grid.study} {grid.env_id}: {error} (another worker failed it as stale and re-runs it)", flush=True)
         done += 1
+        failures = failures + 1 if len(errors) > before else 0
+        if failures:  # a retry at once would fail the same way: back off
+            time.sleep(min(float(grid.heartbeat_interval), 2.0 ** (failures - 1)))
     complete = sum(TrialState.COMPLETE in s for s in _point_states(study).values())
     print(
         f"ablate {grid.study} {grid.env_id}: {complete} of {len(grid.labels) * len(grid.seeds)} points complete,"
         f" {_running_elsewhere(study)} running on other workers; this call ran {done}",
         flush=True,
     )
+    if done and len(errors) >= done:
+        raise PointsFailedError(f"all {done} points this call ran failed; the last: {errors[-1]}")
     return done
