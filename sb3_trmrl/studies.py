@@ -29,6 +29,7 @@ __all__ = [
     "MAX_RETRY",
     "HeartbeatJournalStorage",
     "RepairingJournalFileBackend",
+    "ResilientRDBStorage",
     "fail_stale_trials",
     "load_trial",
     "make_storage",
@@ -146,6 +147,30 @@ class RepairingJournalFileBackend(JournalFileBackend):
         )
 
 
+def _missed_beat(storage: BaseStorage, trial_id: int, error: Exception) -> None:
+    """A heartbeat the storage did not take: warn, and let the next beat try again."""
+    warnings.warn(
+        f"heartbeat of trial {trial_id} not recorded ({type(error).__name__}: {error}); the next one retries",
+        stacklevel=3,
+    )
+
+
+class ResilientRDBStorage(RDBStorage):
+    """
+    Optuna's ``RDBStorage`` whose heartbeats survive a database that is briefly away (a restart, a network cut): a
+    beat that fails is a warning, and the next one tries again. Optuna's heartbeat thread has no ``except``: one
+    failed beat ends it for good, the live trial turns stale, and another worker retrains it.
+    """
+
+    def record_heartbeat(self, trial_id: int) -> None:
+        from sqlalchemy.exc import SQLAlchemyError
+
+        try:
+            super().record_heartbeat(trial_id)
+        except SQLAlchemyError as error:
+            _missed_beat(self, trial_id, error)
+
+
 class HeartbeatJournalStorage(JournalStorage, BaseHeartbeat):
     """
     Optuna's journal-file storage with heartbeats (Optuna supports them on RDB storages only): each heartbeat is the
@@ -175,6 +200,8 @@ class HeartbeatJournalStorage(JournalStorage, BaseHeartbeat):
             self.set_trial_system_attr(trial_id, _HEARTBEAT_ATTR, time.time())
         except optuna.exceptions.UpdateFinishedTrialError:
             pass  # the trial ended between two beats
+        except OSError as error:  # a shared file system briefly away: the next beat retries
+            _missed_beat(self, trial_id, error)
 
     def _get_stale_trial_ids(self, study_id: int) -> list[int]:
         now = time.time()
@@ -270,7 +297,7 @@ def make_storage(storage: str | os.PathLike, heartbeat_interval: int = DEFAULT_H
 
     - a path ending in ``.log``: a journal file (:class:`HeartbeatJournalStorage`; one machine, no server);
     - ``postgresql://user:pass@host/db`` (shared by many machines), ``sqlite:///study.db`` or another SQLAlchemy
-      URL: :class:`optuna.storages.RDBStorage`.
+      URL: :class:`ResilientRDBStorage` (Optuna's ``RDBStorage``, heartbeats that survive a database briefly away).
 
     :param storage: the path or URL
     :param heartbeat_interval: seconds between heartbeats (> 0)
@@ -285,7 +312,7 @@ def make_storage(storage: str | os.PathLike, heartbeat_interval: int = DEFAULT_H
     if "://" in text:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            return RDBStorage(
+            return ResilientRDBStorage(
                 rdb_url(text),
                 heartbeat_interval=heartbeat_interval,
                 grace_period=2 * heartbeat_interval,

@@ -193,3 +193,22 @@ def test_a_line_that_a_writer_joined_to_a_cut_off_one_is_read_and_a_damaged_one_
     path.write_bytes(b"\n".join([data[0], b"not json", *data[1:]]))
     with pytest.raises(ValueError, match=r"s\.log line 2 is not a journal entry .*: the file is damaged beyond"):
         optuna.load_study(study_name="s", storage=make_storage(path))
+
+
+def test_a_heartbeat_the_database_misses_is_retried_not_fatal(tmp_path, monkeypatch):
+    """Optuna's heartbeat thread ends at its first exception: a database restart must cost one beat, not the trial."""
+    from sqlalchemy.exc import OperationalError
+
+    storage = make_storage(f"sqlite:///{tmp_path / 'study.db'}", heartbeat_interval=1)
+    study = optuna.create_study(study_name="s", storage=storage)
+    trial = study.ask()
+
+    def server_away(self, trial_id):
+        raise OperationalError("UPDATE", {}, Exception("server closed the connection unexpectedly"))
+
+    monkeypatch.setattr(RDBStorage, "record_heartbeat", server_away)
+    with pytest.warns(UserWarning, match=r"heartbeat of trial \d+ not recorded \(OperationalError: .*server closed"):
+        storage.record_heartbeat(trial._trial_id)
+    monkeypatch.undo()
+    storage.record_heartbeat(trial._trial_id)  # back: it beats again
+    assert study.trials[0].state == TrialState.RUNNING
