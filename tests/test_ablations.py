@@ -571,3 +571,23 @@ def test_a_worker_whose_points_all_fail_exits_non_zero_with_the_reason(tmp_path,
     with pytest.raises(SystemExit, match=r"all 4 points this call ran failed; the last: OSError: \[Errno 28\] No space"):
         main(command)
     assert sleeps == [1.0, 2.0, 4.0, 5.0], "1, 2, 4 s, then at most one heartbeat interval"
+
+
+def test_a_worker_whose_trial_was_failed_while_it_was_away_stops_cleanly(tmp_path, monkeypatch, capsys):
+    """SIGSTOP past the grace period: another worker fails the trial as stale; the resumed worker must not crash."""
+    grid = _grid(tmp_path, ["1"], [0], 1280, heartbeat_interval=1)
+    train_point = runner._train_point
+
+    def away(grid_, trial, device):
+        value = train_point(grid_, trial, device)
+        other = grid_.open()  # meanwhile, another worker found it stale and failed it
+        frozen = next(t for t in other.get_trials(deepcopy=False) if t.number == trial.number)
+        other.tell(frozen.number, state=TrialState.FAIL)
+        return value
+
+    monkeypatch.setattr(runner, "_train_point", away)
+    run_points(grid, max_points=1)
+    assert "was failed as stale while this worker was away" in capsys.readouterr().out
+    monkeypatch.undo()
+    assert run_points(grid) == 0, "nothing is trained again: its run folder holds the finished point"
+    assert [row["state"] for row in point_status(grid)] == ["complete"]

@@ -236,8 +236,10 @@ def run_points(
             print(f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}: queued again", flush=True)
     done, waited, failures = 0, False, 0
     errors: list[str] = []
+    current: list[int] = []  # the number of the trial this call runs now
 
     def objective(trial: optuna.Trial) -> float:
+        current[:] = [trial.number]
         try:
             return _train_point(grid, trial, device)
         except Exception as error:  # Optuna fails the trial (catch=) and its callback queues the retry
@@ -273,10 +275,16 @@ def run_points(
         except KeyboardInterrupt:  # Optuna fails the trial and skips its callbacks: queue it again, as a kill does
             _retry_interrupted(study)
             raise
-        except ValueError as error:  # the trial ended while it ran: another worker found it stale and retried it
-            if not str(error).startswith("Cannot tell a "):
+        except (ValueError, AssertionError):  # Optuna 5.1 hides "Cannot tell a FAIL trial" behind an assert
+            ended = [t for t in study.get_trials(deepcopy=False) if t.number in current and t.state != TrialState.RUNNING]
+            if not ended:
                 raise
-            print(f"ablate {grid.study} {grid.env_id}: {error} (another worker failed it as stale and re-runs it)", flush=True)
+            print(
+                f"ablate {grid.study} {grid.env_id}: trial {ended[0].number} was failed as stale while this worker was"
+                " away (suspended, or cut from the storage); its run folder holds what it trained, and its retry takes"
+                " it from there",
+                flush=True,
+            )
         done += 1
         failures = failures + 1 if len(errors) > before else 0
         if failures:  # a retry at once would fail the same way: back off
