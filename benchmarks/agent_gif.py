@@ -5,7 +5,7 @@ sequence, the target and the achieved velocity written on every frame (``record_
 MuJoCo renders through OpenGL: on a headless machine without a GPU, ``MUJOCO_GL=osmesa`` (Debian: libosmesa6).
 
 Usage:
-  MUJOCO_GL=osmesa python benchmarks/agent_gif.py --task 13 --output benchmarks/results/halfcheetahvel/agent.gif
+  MUJOCO_GL=osmesa python benchmarks/agent_gif.py --task 10 --output benchmarks/results/halfcheetahvel/agent.gif
 """
 
 from __future__ import annotations
@@ -34,13 +34,18 @@ def velocity_caption(env: gym.Env, step: int) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--task", type=int, default=13, help="which of the 20 held-out tasks (default 13)")
+    parser.add_argument("--task", type=int, default=10, help="which of the 20 held-out tasks (default 10: v* = 1.575)")
     parser.add_argument("--output", type=Path, required=True, help="a .gif")
-    parser.add_argument("--scale", type=float, default=0.5, help="frame size, a fraction of MuJoCo's 480 x 480")
+    parser.add_argument("--scale", type=float, default=0.45, help="frame size, a fraction of MuJoCo's 480 x 480")
+    parser.add_argument(
+        "--fps", type=int, default=60, help="frames per second: above 50 a GIF keeps every other step (60: 3x real time)"
+    )
     args = parser.parse_args()
     path = agent_folder(ENV_ID, AGENTS_FOLDER) / f"{ENV_ID}.zip"
     run = Run.of_model(path)
     assert run is not None, f"{path} is not a shipped agent"
+    kwargs = run.meta_test_kwargs(path)
+    kwargs["env_kwargs"] = {**kwargs["env_kwargs"], "camera_name": "track"}  # the model's camera that follows the torso
     summary = record_trial(
         run.load_model(path, "cpu"),
         ENV_ID,
@@ -49,7 +54,8 @@ def main() -> None:
         n_episodes=2,
         caption=velocity_caption,
         scale=args.scale,
-        **run.meta_test_kwargs(path),
+        fps=args.fps,
+        **kwargs,
     )
     print(summary, f"{args.output.stat().st_size / 1e6:.2f} MB")
 
