@@ -105,3 +105,17 @@ def test_an_exported_run_keeps_its_normalisation_and_loads(tmp_path):
     model, env = load_agent("TrMRL-PointGoal-v0", tmp_path / "agents")
     assert type(env).__name__ == "VecNormalize" and not env.training
     assert not model.policy.optimizer.state, "the optimiser's moments are not shipped"
+
+
+def test_sb3_trmrl_video_films_an_agent(tmp_path, capsys):
+    """``sb3-trmrl video`` on a shipped zip (PointGoal renders with numpy: no OpenGL needed)."""
+    from sb3_trmrl.cli import main
+
+    folder = agent_folder("TrMRL-PointGoal-v0")
+    output = tmp_path / "trial.gif"
+    main(["video", str(folder / "TrMRL-PointGoal-v0.zip"), "TrMRL-PointGoal-v0", "--task", "3", "--output", str(output)])
+    out = capsys.readouterr().out
+    assert output.stat().st_size > 1000 and out.startswith("Task {'goal_angle'")
+    filmed = json.loads(out.split("episode returns ")[1].splitlines()[0])
+    recorded = json.loads((folder / "meta_test.json").read_text())["per_task"][3]["returns"][:2]
+    assert np.allclose(filmed, recorded, rtol=TOLERANCE[0], atol=TOLERANCE[1]), "the filmed trial is the meta-test's"
