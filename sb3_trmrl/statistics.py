@@ -288,6 +288,9 @@ def seeds_for_power(a: Scores, b: Scores, alpha: float = ALPHA, power: float = P
     critical = stats.t.ppf(1 - alpha / 2, df)
     shift = effect * np.sqrt(seeds / 2)
     reached = stats.nct.sf(critical, df, shift) + stats.nct.cdf(-critical, df, shift)
+    # scipy's noncentral t gives nan far in its tail (a large effect): the normal approximation is exact enough there
+    approximate = stats.norm.sf(critical - shift) + stats.norm.cdf(-critical - shift)
+    reached = np.where(np.isnan(reached), approximate, reached)
     enough = np.flatnonzero(reachable & (reached >= power))
     return int(seeds[enough[0]]) if len(enough) else None
 

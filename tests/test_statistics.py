@@ -114,8 +114,9 @@ def test_the_power_analysis_matches_the_t_test():
     assert seeds_for_power([0.0, 10.0], [0.1, 10.1]) is None  # d = 0.01: beyond MAX_SEEDS
     assert seeds_for_power([1.0], [2.0, 3.0]) is None
     assert seeds_for_power([0.0, 0.0, 0.0], [5.0, 5.0, 5.0]) is None  # no spread to size from
-    # a huge effect still needs the seeds an exact test needs to reach 0.05 at all
+    # a huge effect still needs the seeds an exact test needs to reach 0.05 at all (4; 5 at 0.05 / 3)
     assert seeds_for_power([0.0, 0.1], [100.0, 100.1]) == 4
+    assert seeds_for_power([0.0, 1.0, 2.0], [10.0, 11.0, 12.0], alpha=0.05 / 3) == 5  # d = 10: scipy's nct gives nan
 
 
 def test_the_trend_test():
