@@ -2,7 +2,8 @@
 
 A point starts at 0 and moves by at most 0.2 per step; the target t ~ U[-1, 1] is hidden, the reward is -|x - t|.
 A memoryless policy cannot know where to go: the best it can do is stay at 0, E|t| = 0.5 per step, -5.0 per episode.
-TrMRL reads the rewards in its window and homes in: -2.16 per episode on the 10 held-out targets (seed 0).
+TrMRL reads the rewards in its window and homes in: -2.53 to -2.16 per episode on the 10 held-out targets (seed 0,
+two 2-core machines: float rounding differs across CPUs).
 
     python examples/hidden_target.py           # 100k steps, 164 s on a 2-core CPU
 """
