@@ -204,6 +204,50 @@ def _running_elsewhere(study: optuna.Study) -> int:
     return sum(TrialState.RUNNING in s and TrialState.COMPLETE not in s for s in states.values())
 
 
+class _Attempts:
+    """A worker's objective: trains a point, and remembers which trial runs now and why its points failed."""
+
+    def __init__(self, grid: AblationStudy, device: str) -> None:
+        self.grid, self.device = grid, device
+        self.errors: list[str] = []
+        self.current: int | None = None  # the number of the trial this worker runs now
+
+    def __call__(self, trial: optuna.Trial) -> float:
+        self.current = trial.number
+        try:
+            return _train_point(self.grid, trial, self.device)
+        except optuna.TrialPruned:  # not a failure: another worker runs the point, or the point is not the grid's
+            raise
+        except Exception as error:  # Optuna fails the trial (catch=) and its callback queues the retry
+            self.errors.append(f"{type(error).__name__}: {error}")
+            raise
+
+
+def _run_one_point(grid: AblationStudy, study: optuna.Study, attempts: _Attempts) -> bool:
+    """
+    One trial of the study (a queued point), its failures caught and retried by Optuna's callback.
+
+    :return: whether the point failed
+    """
+    before = len(attempts.errors)
+    try:
+        study.optimize(attempts, n_trials=1, catch=(Exception,), callbacks=[_retry_failed])
+    except KeyboardInterrupt:  # Optuna fails the trial and skips its callbacks: queue it again, as a kill does
+        _retry_interrupted(study)
+        raise
+    except (ValueError, AssertionError):  # Optuna 5.1 hides "Cannot tell a FAIL trial" behind an assert
+        ended = [t for t in study.get_trials(deepcopy=False) if t.number == attempts.current and t.state != TrialState.RUNNING]
+        if not ended:
+            raise
+        print(
+            f"ablate {grid.study} {grid.env_id}: trial {ended[0].number} was failed as stale while this worker was"
+            " away (suspended, or cut from the storage); its run folder holds what it trained, and its retry takes"
+            " it from there",
+            flush=True,
+        )
+    return len(attempts.errors) > before
+
+
 def run_points(
     grid: AblationStudy,
     device: str = "auto",
@@ -235,17 +279,7 @@ def run_points(
         for label, seed in requeue_failed(grid, study):
             print(f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}: queued again", flush=True)
     done, waited, failures = 0, False, 0
-    errors: list[str] = []
-    current: list[int] = []  # the number of the trial this call runs now
-
-    def objective(trial: optuna.Trial) -> float:
-        current[:] = [trial.number]
-        try:
-            return _train_point(grid, trial, device)
-        except Exception as error:  # Optuna fails the trial (catch=) and its callback queues the retry
-            errors.append(f"{type(error).__name__}: {error}")
-            raise
-
+    attempts = _Attempts(grid, device)
     while max_points is None or done < max_points:
         fail_stale_trials(study)  # a dead worker's point is queued again before the grid is read
         waiting = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
@@ -264,29 +298,9 @@ def run_points(
         if not waiting:  # queue an untried point, picked at random so that workers starting together differ
             label, seed = _PICK.choice(untried)
             study.enqueue_trial({"variant": label, "seed": seed})
-        try:
-            before = len(errors)
-            study.optimize(
-                objective,
-                n_trials=1,
-                catch=(Exception,),
-                callbacks=[_retry_failed],
-            )
-        except KeyboardInterrupt:  # Optuna fails the trial and skips its callbacks: queue it again, as a kill does
-            _retry_interrupted(study)
-            raise
-        except (ValueError, AssertionError):  # Optuna 5.1 hides "Cannot tell a FAIL trial" behind an assert
-            ended = [t for t in study.get_trials(deepcopy=False) if t.number in current and t.state != TrialState.RUNNING]
-            if not ended:
-                raise
-            print(
-                f"ablate {grid.study} {grid.env_id}: trial {ended[0].number} was failed as stale while this worker was"
-                " away (suspended, or cut from the storage); its run folder holds what it trained, and its retry takes"
-                " it from there",
-                flush=True,
-            )
+        failed = _run_one_point(grid, study, attempts)
         done += 1
-        failures = failures + 1 if len(errors) > before else 0
+        failures = failures + 1 if failed else 0
         if failures:  # a retry at once would fail the same way: back off
             time.sleep(min(float(grid.heartbeat_interval), 2.0 ** (failures - 1)))
     complete = sum(TrialState.COMPLETE in s for s in _point_states(study).values())
@@ -295,6 +309,6 @@ def run_points(
         f" {_running_elsewhere(study)} running on other workers; this call ran {done}",
         flush=True,
     )
-    if done and len(errors) >= done:
-        raise PointsFailedError(f"all {done} points this call ran failed; the last: {errors[-1]}")
+    if done and len(attempts.errors) >= done:
+        raise PointsFailedError(f"all {done} points this call ran failed; the last: {attempts.errors[-1]}")
     return done
