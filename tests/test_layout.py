@@ -11,7 +11,7 @@ BELOW_ENVS = (
     "utils",
     "layout",
     "tasks",
-    "init",
+    "initialization",
     "torch_layers",
     "schedules",
     "wrappers",
@@ -81,3 +81,13 @@ def test_nothing_below_the_envs_imports_them():
     for name in BELOW_ENVS:
         module = f"sb3_trmrl.{name}"
         assert not any(m.startswith("sb3_trmrl.envs") or m == "sb3_trmrl" for m in graph[module]), (module, graph[module])
+
+
+def test_the_ablations_never_import_the_cli():
+    """Not even inside a function: ``sb3-trmrl ablate`` and ``sb3-trmrl`` share argument types through
+    ``sb3_trmrl.arguments``, so the two CLIs form no cycle that a lazy import holds apart."""
+    for path in (PACKAGE / "ablations").glob("*.py"):
+        imported = {
+            node.module for node in ast.walk(ast.parse(path.read_text())) if isinstance(node, ast.ImportFrom) and node.module
+        }
+        assert "sb3_trmrl.cli" not in imported, path

@@ -303,9 +303,12 @@ def test_resume_without_checkpoint(tmp_path):
 
 
 def test_env_kwargs_must_be_a_dict(tmp_path):
-    overrides = {**TINY, "env_kwargs": "dict(n_transitions=3)"}  # a string, as --params leaves a dict(...) call
-    with pytest.raises(ValueError, match=r"env_kwargs must be a dict, got 'dict\(n_transitions=3\)'"):
+    overrides = {**TINY, "env_kwargs": "[('n_transitions', 3)]"}  # a string, as --params leaves what is not a dict
+    with pytest.raises(ValueError, match=r"env_kwargs must be a dict, got \"\[\('n_transitions', 3\)\]\""):
         train(ENV_ID, n_timesteps=80, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=overrides)
+    overrides["env_kwargs"] = "dict(n_transitions=3)"  # a dict(...) call, as policy_kwargs takes it
+    model, run = train(ENV_ID, n_timesteps=80, log_folder=tmp_path, progress_bar=False, verbose=0, overrides=overrides)
+    assert run.hyperparams["env_kwargs"] == {"n_transitions": 3} and model.observation_space["mask"].shape == (3,)
 
 
 def test_bad_env_id_and_method(tmp_path):
