@@ -63,3 +63,10 @@ done
 PY=$PY benchmarks/ablation_worker.sh &
 PY=$PY benchmarks/ablation_worker.sh
 wait
+# Seeds added by benchmarks/seed_queue.sh (one learning.py piece per run), then the statistics of the main tables
+# (TrMRL against each baseline per env, benchmarks/results/main_statistics.json) from every report and piece
+benchmarks/seed_queue.sh
+H=$OUT/halfcheetahvel
+$PY benchmarks/main_statistics.py --output $OUT/main_statistics.json --env PointGoal $OUT/pointgoal/trmrl.json \
+    --env HalfCheetahVel $H/main.json $H/mlp_seed3.json $H/oracle_seed3.json $H/mlp_seed4.json $H/oracle_seed4.json \
+    --env HalfCheetahDir $OUT/halfcheetahdir/main.json --env AntDir $OUT/antdir/main.json

@@ -589,5 +589,7 @@ def test_a_worker_whose_trial_was_failed_while_it_was_away_stops_cleanly(tmp_pat
     run_points(grid, max_points=1)
     assert "was failed as stale while this worker was away" in capsys.readouterr().out
     monkeypatch.undo()
+    capsys.readouterr()
     assert run_points(grid) == 0, "nothing is trained again: its run folder holds the finished point"
     assert [row["state"] for row in point_status(grid)] == ["complete"]
+    assert "1 of 1 points complete" in capsys.readouterr().out, "the worker's summary counts as --status does"

@@ -15,6 +15,7 @@ from optuna.trial import FrozenTrial, TrialState
 from sb3_trmrl.ablations.grid import AblationStudy, check_run_folders, point_trials
 from sb3_trmrl.ablations.results import PROGRESS_ATTR, result_key, store_results, stored_result
 from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy, same_finished_run
+from sb3_trmrl.ablations.status import point_status
 from sb3_trmrl.studies import fail_stale_trials, record_worker, retry_callback
 
 if TYPE_CHECKING:
@@ -303,7 +304,7 @@ def run_points(
         failures = failures + 1 if failed else 0
         if failures:  # a retry at once would fail the same way: back off
             time.sleep(min(float(grid.heartbeat_interval), 2.0 ** (failures - 1)))
-    complete = sum(TrialState.COMPLETE in s for s in _point_states(study).values())
+    complete = sum(row["state"] == "complete" for row in point_status(grid))  # as --status counts them
     print(
         f"ablate {grid.study} {grid.env_id}: {complete} of {len(grid.labels) * len(grid.seeds)} points complete,"
         f" {_running_elsewhere(study)} running on other workers; this call ran {done}",
