@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from merge_reports import check_same_table
 
 from sb3_trmrl.statistics import compare_pairs, interval_estimates
 
@@ -58,12 +59,11 @@ def env_statistics(name: str, paths: list[Path]) -> dict[str, Any]:
     One env's statistics.
 
     :param name: the env's name in the record
-    :param paths: its ``learning.py`` reports (pieces of one env, budget and protocol)
+    :param paths: its ``learning.py`` reports (pieces of one table: one env, budget, env kwargs and protocol, as
+        ``merge_reports.py`` checks them)
     """
     reports = [json.loads(path.read_text()) for path in paths]
-    shared = {(r["env_id"], r["budget_steps"], r["protocol"]) for r in reports}
-    if len(shared) != 1:
-        raise SystemExit(f"main_statistics.py: {name}: the reports differ in env, budget or protocol: {sorted(shared)}")
+    check_same_table([(str(path), report) for path, report in zip(paths, reports, strict=True)])
     per_seed = _per_seed(reports, name)
     success = any(r["methods"].get(m, {}).get("meta_test_success") for r in reports for m in METHODS)
     measures = {"episodes_mean": lambda v: float(np.mean(v))} | ({} if success else {"episode_1": lambda v: v[0]})

@@ -62,7 +62,7 @@ def _machines(report: dict[str, Any]) -> list[str]:
     return [machine] if isinstance(machine, str) else list(machine)
 
 
-def _check_same_table(pieces: list[tuple[str, dict[str, Any]]]) -> None:
+def check_same_table(pieces: list[tuple[str, dict[str, Any]]]) -> None:
     """:raises SystemExit: if two pieces differ in a :data:`SHARED` key, or two that record an :data:`OPTIONAL` one"""
     first_path, first = pieces[0]
     for path, report in pieces:
@@ -98,7 +98,7 @@ def merge(pieces: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
     """
     if not pieces:
         raise SystemExit("Give at least one report to merge")
-    _check_same_table(pieces)
+    check_same_table(pieces)
     first = pieces[0][1]
     methods: dict[str, dict[str, Any]] = {}
     origin: dict[str, str] = {}  # the piece each method's params came from

@@ -23,7 +23,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_trmrl.run_folders import CONFIG_FILE
-from sb3_trmrl.training import Run, evaluate_string
+from sb3_trmrl.training import Run
 
 __all__ = ["AGENTS_FOLDER", "agent_folder", "export_agent", "load_agent"]
 
@@ -71,8 +71,8 @@ def export_agent(
     loaded.save(target / f"{run.env_id}.zip")
     shutil.copyfile(run.folder / CONFIG_FILE, target / CONFIG_FILE)
     (zoo / "config.yml").write_text(yaml.dump(dict(run.hyperparams)))
-    env_kwargs = evaluate_string(run.hyperparams.get("env_kwargs")) or {}
-    args = {"algo": run.algo, "env": run.env_id, "env_kwargs": env_kwargs or None, "seed": run.seed}
+    # a run's env_kwargs are a dict (train refuses anything else): the zoo's args.yml says null for none
+    args = {"algo": run.algo, "env": run.env_id, "env_kwargs": run.hyperparams.get("env_kwargs") or None, "seed": run.seed}
     (zoo / "args.yml").write_text(yaml.dump(args))
     stats = run.normalization(source)
     if stats is not None:
