@@ -22,7 +22,7 @@ import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_trmrl.run_folders import CONFIG_FILE
+from sb3_trmrl.run_folders import CONFIG_FILE, MODEL_FILE, NORMALIZATION_FILE
 from sb3_trmrl.training import Run
 
 __all__ = ["AGENTS_FOLDER", "agent_folder", "export_agent", "load_agent"]
@@ -47,7 +47,7 @@ def agent_folder(env_id: str, folder: str | os.PathLike = AGENTS_FOLDER, algo: s
 
 
 def export_agent(
-    run_folder: str | os.PathLike, folder: str | os.PathLike = AGENTS_FOLDER, exp_id: int = 1, model: str = "model.zip"
+    run_folder: str | os.PathLike, folder: str | os.PathLike = AGENTS_FOLDER, exp_id: int = 1, model: str = MODEL_FILE
 ) -> Path:
     """
     A finished run as an agent folder (see the module's description), replacing any agent of the same id.
@@ -62,7 +62,7 @@ def export_agent(
     run = Run.from_folder(run_folder)
     source = run.folder / model
     if not source.is_file():
-        raise ValueError(f"No model {model!r} in {run.folder}: a finished run has model.zip")
+        raise ValueError(f"No model {model!r} in {run.folder}: a finished run has {MODEL_FILE}")
     target = agent_folder(run.env_id, folder, run.algo, exp_id)
     zoo = target / run.env_id
     zoo.mkdir(parents=True, exist_ok=True)
@@ -70,13 +70,13 @@ def export_agent(
     loaded.policy.optimizer.state.clear()  # Adam's moments: twice the policy's size, needed only to train on
     loaded.save(target / f"{run.env_id}.zip")
     shutil.copyfile(run.folder / CONFIG_FILE, target / CONFIG_FILE)
-    (zoo / "config.yml").write_text(yaml.dump(dict(run.hyperparams)))
+    (zoo / CONFIG_FILE).write_text(yaml.dump(dict(run.hyperparams)))
     # a run's env_kwargs are a dict (train refuses anything else): the zoo's args.yml says null for none
     args = {"algo": run.algo, "env": run.env_id, "env_kwargs": run.hyperparams.get("env_kwargs") or None, "seed": run.seed}
     (zoo / "args.yml").write_text(yaml.dump(args))
     stats = run.normalization(source)
     if stats is not None:
-        shutil.copyfile(stats, zoo / "vecnormalize.pkl")
+        shutil.copyfile(stats, zoo / NORMALIZATION_FILE)
     return target
 
 

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from sb3_trmrl.arguments import OneLineParser, add_device_argument, duration, env_steps, key_values
+from sb3_trmrl.run_folders import META_TEST_FILE, RunFolder
 from sb3_trmrl.utils import SPLITS
 
 __all__ = ["main"]
@@ -116,7 +117,7 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
     result = evaluate_meta(model, args.env_id, record_features=args.features, **protocol)
     print(result.table())
     print(f"({time.perf_counter() - start:.1f} s)")
-    default = "meta_test.json" if args.protocol == "paper" else f"meta_test_{args.protocol}.json"  # plot reads the first
+    default = META_TEST_FILE if args.protocol == "paper" else f"meta_test_{args.protocol}.json"  # plot reads the first
     output = result.save(Path(args.output) if args.output else model_path.parent / default)
     print(f"Wrote {output}")
     return result.to_dict()
@@ -228,7 +229,7 @@ def _main_job(args: argparse.Namespace) -> None:
     print(f"Trained in {time.perf_counter() - start:.0f} s; run folder: {run.folder}")
     result = evaluate_meta(model, args.env_id, record_features=True, **protocol.kwargs(), **run.meta_test_kwargs())
     print(result.table())
-    result.save(run.folder / "meta_test.json")
+    result.save(RunFolder(run.folder).meta_test_path)
     bound = memoryless_bound(args.env_id, run.eval_env_kwargs())
     if bound is not None:
         returns = np.asarray(result.returns_per_episode)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from sb3_trmrl.evaluation import META_EVAL_LOG, read_meta_eval_log
-from sb3_trmrl.run_folders import read_run_config
+from sb3_trmrl.run_folders import RunFolder, read_run_config
 
 __all__ = [
     "format_env_steps",
@@ -352,7 +352,7 @@ def plot_run(folder: str | os.PathLike) -> list[Path]:
     if not folder.is_dir():
         raise FileNotFoundError(f"No run folder at {str(folder)!r} (plot takes the folder, e.g. logs/trmrl/<env_id>_<seed>)")
     logged = bool(read_progress(folder)[0].size or read_meta_eval_log(folder / META_EVAL_LOG))
-    evaluation = folder / "meta_test.json"
+    evaluation = RunFolder(folder).meta_test_path
     if not logged and not evaluation.exists():
         raise FileNotFoundError(f"Nothing to plot in {str(folder)!r}: no progress*.csv, {META_EVAL_LOG} or meta_test.json")
     out = folder / "plots"

@@ -1,4 +1,8 @@
-"""Run folders claimed atomically: an exclusive lock that no two processes hold, released even by ``kill -9``.
+"""Run folders: one type that owns a run's layout and state, claimed atomically by a lock that ``kill -9`` releases.
+
+:class:`RunFolder` spells every file name of a run folder once (``config.yml``, ``model.zip``, ``vecnormalize.pkl``,
+``meta_test.json``, ``checkpoints/``) and answers the questions the commands, the benchmark scripts and the ablation
+grid ask of a run: is it finished, where does it resume, what did its meta-test give.
 
 A process that trains in a run folder holds an ``fcntl.flock`` on its ``.lock`` file for as long as it trains. The
 operating system drops the lock when the process ends, however it ends, so a folder is *live* exactly while its lock
@@ -14,15 +18,39 @@ import socket
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import yaml
 
-__all__ = ["CONFIG_FILE", "LOCK_FILE", "RunFolderLock", "claim_new_run_folder", "numbered_run_folders", "read_run_config"]
+if TYPE_CHECKING:
+    from sb3_trmrl.checkpoints import Checkpoint
+    from sb3_trmrl.evaluation import MetaEvalResult
+
+__all__ = [
+    "CHECKPOINTS_FOLDER",
+    "CONFIG_FILE",
+    "LOCK_FILE",
+    "META_TEST_FILE",
+    "MODEL_FILE",
+    "NORMALIZATION_FILE",
+    "RunFolder",
+    "RunFolderLock",
+    "claim_new_run_folder",
+    "numbered_run_folders",
+    "read_run_config",
+]
 
 LOCK_FILE = ".lock"
 #: a run's resolved settings: everything needed to resume, evaluate or compare it
 CONFIG_FILE = "config.yml"
+#: the final model, written once the run has trained to its budget
+MODEL_FILE = "model.zip"
+#: the final model's VecNormalize statistics (runs that normalise)
+NORMALIZATION_FILE = "vecnormalize.pkl"
+#: the final model's held-out meta-test under the paper's protocol (``sb3-trmrl evaluate``)
+META_TEST_FILE = "meta_test.json"
+#: the crash-safe checkpoints (:mod:`sb3_trmrl.checkpoints`)
+CHECKPOINTS_FOLDER = "checkpoints"
 
 
 class RunFolderLock:
@@ -146,3 +174,119 @@ def claim_new_run_folder(base: str | os.PathLike, holds_results: Callable[[Path]
                 return lock
             lock.release()
         k += 1
+
+
+class RunFolder:
+    """
+    A run folder's layout and state: what ``sb3-trmrl train`` writes there, and what it means.
+
+    >>> import tempfile
+    >>> run = RunFolder(tempfile.mkdtemp())
+    >>> run.is_finished(), run.model_path.name, run.latest_checkpoint(normalizes=False)
+    (False, 'model.zip', None)
+
+    :param path: the folder
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+
+    def __repr__(self) -> str:
+        return f"RunFolder({str(self.path)!r})"
+
+    def __fspath__(self) -> str:
+        return str(self.path)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, RunFolder) and other.path.absolute() == self.path.absolute()
+
+    def __hash__(self) -> int:
+        return hash(self.path.absolute())
+
+    @property
+    def config_path(self) -> Path:
+        return self.path / CONFIG_FILE
+
+    @property
+    def model_path(self) -> Path:
+        return self.path / MODEL_FILE
+
+    @property
+    def normalization_path(self) -> Path:
+        return self.path / NORMALIZATION_FILE
+
+    @property
+    def meta_test_path(self) -> Path:
+        return self.path / META_TEST_FILE
+
+    @property
+    def checkpoints_path(self) -> Path:
+        return self.path / CHECKPOINTS_FOLDER
+
+    def config(self) -> dict[str, Any]:
+        """The run's saved settings (:func:`read_run_config`), ``{}`` before the run has started."""
+        return read_run_config(self.path)
+
+    def lock(self) -> RunFolderLock:
+        """The folder's lock (not taken)."""
+        return RunFolderLock(self.path)
+
+    def checkpoints(self) -> list[Checkpoint]:
+        """The run's checkpoints, newest first, whether they load or not."""
+        from sb3_trmrl.checkpoints import find_checkpoints
+
+        return find_checkpoints(self.checkpoints_path)
+
+    def latest_checkpoint(self, normalizes: bool) -> Checkpoint | None:
+        """The newest checkpoint that loads (:func:`~sb3_trmrl.checkpoints.latest_loadable_checkpoint`), or None."""
+        from sb3_trmrl.checkpoints import latest_loadable_checkpoint
+
+        return latest_loadable_checkpoint(self.checkpoints_path, normalizes)
+
+    def holds_results(self) -> bool:
+        """Whether the folder holds a trained model, final or checkpoint: a new run never reuses it."""
+        return self.model_path.exists() or bool(self.checkpoints())
+
+    def model_steps(self) -> int | None:
+        """The env steps the final model has trained (its own count, from the zip), None before it exists."""
+        import zipfile
+
+        if not self.model_path.exists():
+            return None
+        with zipfile.ZipFile(self.model_path) as archive:
+            return int(json.loads(archive.read("data"))["num_timesteps"])
+
+    def is_finished(self, budget: int | None = None) -> bool:
+        """
+        Whether the run has trained to its budget: its final model exists (a run stopped by a time limit or a kill
+        has none) and, with ``budget``, the run was started for that budget and the model holds at least that many
+        steps.
+
+        :param budget: the env steps the run must have been trained for (None: its own budget)
+        """
+        if not self.model_path.exists():
+            return False
+        if budget is None:
+            return True
+        trained_for = self.config().get("n_timesteps")
+        steps = self.model_steps()
+        return trained_for is not None and int(trained_for) == budget and steps is not None and steps >= budget
+
+    def meta_test(self) -> MetaEvalResult | None:
+        """The final model's meta-test (``meta_test.json``), None when the run has none."""
+        from sb3_trmrl.evaluation import MetaEvalResult
+
+        if not self.meta_test_path.exists():
+            return None
+        return MetaEvalResult.from_dict(json.loads(self.meta_test_path.read_text()))
+
+    @classmethod
+    def latest(cls, base: str | os.PathLike) -> RunFolder:
+        """
+        The run that ``--resume`` without a folder continues: the newest of ``base``, ``base_2``, ... that has
+        started (its ``config.yml`` exists), else ``base``.
+
+        :param base: the first run folder of a (method, env, seed)
+        """
+        started = [folder for folder in numbered_run_folders(base) if (folder / CONFIG_FILE).exists()]
+        return cls(started[-1] if started else base)

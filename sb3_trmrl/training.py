@@ -38,13 +38,20 @@ from torch import nn
 from sb3_trmrl.callbacks import CheckpointAfterUpdateCallback, MetaEvalCallback, check_max_time
 from sb3_trmrl.checkpoints import (
     Checkpoint,
-    latest_loadable_checkpoint,
     save_model_atomically,
     save_normalization_atomically,
     write_atomically,
 )
 from sb3_trmrl.evaluation import EVALUATION_OWNED_KEYS, META_EVAL_LOG, check_env_id
-from sb3_trmrl.run_folders import CONFIG_FILE, RunFolderLock, claim_new_run_folder, numbered_run_folders, read_run_config
+from sb3_trmrl.run_folders import (
+    CONFIG_FILE,
+    MODEL_FILE,
+    NORMALIZATION_FILE,
+    RunFolder,
+    RunFolderLock,
+    claim_new_run_folder,
+    read_run_config,
+)
 from sb3_trmrl.schedules import GeometricDecaySchedule
 from sb3_trmrl.utils import check_choice, check_device, check_env_steps, check_positive_int, check_seed
 
@@ -202,7 +209,7 @@ class Run:
         :param path: a model zip of this run (a checkpoint, ``best/best_model.zip``)
         :param device: torch device
         """
-        return ALGOS[self.algo].load(Path(path) if path is not None else self.folder / "model.zip", device=device)
+        return ALGOS[self.algo].load(Path(path) if path is not None else self.folder / MODEL_FILE, device=device)
 
     def eval_env_kwargs(self) -> dict[str, Any]:
         """The run's env kwargs without the trial settings that the meta-evaluation sets itself."""
@@ -234,16 +241,16 @@ class Run:
             agent folder
         :raises ValueError: when the run normalises observations but the stats are missing
         """
-        path = Path(model_path) if model_path is not None else self.folder / "model.zip"
+        path = Path(model_path) if model_path is not None else self.folder / MODEL_FILE
         match = re.fullmatch(r"rl_model_(\d+)_steps\.zip", path.name)
         if match:
             stats = path.with_name(f"rl_model_vecnormalize_{match.group(1)}_steps.pkl")
         elif path.name == "best_model.zip":
             stats = path.with_name("best_model_vecnormalize.pkl")
         elif path.name == f"{self.env_id}.zip":  # an agent in the RL Zoo's layout (sb3_trmrl.agents)
-            stats = path.parent / self.env_id / "vecnormalize.pkl"
+            stats = path.parent / self.env_id / NORMALIZATION_FILE
         else:
-            stats = path.with_name("vecnormalize.pkl")
+            stats = path.with_name(NORMALIZATION_FILE)
         if stats.exists():
             return str(stats)
         if evaluate_string(self.hyperparams.get("normalize", False)):
@@ -341,11 +348,6 @@ def _check_algo_kwargs(algo_class: type[BaseAlgorithm], kwargs: dict[str, Any]) 
         )
 
 
-def _holds_results(folder: Path) -> bool:
-    """Whether a run folder holds a trained model (final or checkpoint): such a folder is never reused."""
-    return (folder / "model.zip").exists() or any((folder / "checkpoints").glob("rl_model_*_steps.zip"))
-
-
 def _free_segment_path(folder: Path, done_steps: int) -> Path:
     """
     Where a resume from the ``done_steps`` checkpoint moves the current ``progress.csv``:
@@ -398,7 +400,7 @@ def _resumed_run(
     ``folder`` (default: the latest run folder of ``base``), claimed, with its saved settings and budget and its newest
     loadable checkpoint.
     """
-    folder = folder if folder is not None else (numbered_run_folders(base) or [base])[-1]
+    folder = folder if folder is not None else RunFolder.latest(base).path
     if not (folder / CONFIG_FILE).exists():
         raise ValueError(f"--resume: no run to resume in {folder} (no {CONFIG_FILE})")
     lock = RunFolderLock(folder).acquire()
@@ -406,7 +408,7 @@ def _resumed_run(
         config = read_run_config(folder)
         hyperparams = {**config["hyperparams"], **overrides}  # the saved settings, not this call's config file
         normalizes = bool(evaluate_string(hyperparams.get("normalize", False)))
-        checkpoint = latest_loadable_checkpoint(folder / "checkpoints", normalizes)
+        checkpoint = RunFolder(folder).latest_checkpoint(normalizes)
         if checkpoint is None:
             raise ValueError(f"--resume: no checkpoint that loads in {folder / 'checkpoints'}")
         if checkpoint.stats_path is not None and not normalizes:
@@ -430,10 +432,26 @@ def _resumed_run(
 
 
 def _new_run(
-    base: Path, env_id: str, method: str, algo: str, seed: int, hyperparams: dict[str, Any], n_timesteps: int | None
+    base: Path,
+    env_id: str,
+    method: str,
+    algo: str,
+    seed: int,
+    hyperparams: dict[str, Any],
+    n_timesteps: int | None,
+    exact: bool = False,
 ) -> _Start:
-    """A new run folder (``base`` or the next free ``base_<k>``), claimed, with its stale logs removed."""
-    lock = claim_new_run_folder(base, _holds_results)
+    """
+    A new run folder (``base`` or the next free ``base_<k>``; with ``exact``, ``base`` itself), claimed, with its
+    stale logs removed.
+    """
+    if exact:
+        lock = RunFolderLock(base).acquire()
+        if RunFolder(base).holds_results():
+            lock.release()
+            raise ValueError(f"run_folder {base} holds a trained run: resume it (resume=True) or give another folder")
+    else:
+        lock = claim_new_run_folder(base, lambda folder: RunFolder(folder).holds_results())
     folder = lock.folder
     # an earlier attempt here saved no model: its logs (and best/ model) are stale; the lock says nobody uses them
     for stale in [folder / META_EVAL_LOG, *folder.glob("progress*.csv"), *folder.glob("events.out.tfevents.*")]:
@@ -477,16 +495,17 @@ def _start_run(
     log_folder: str | os.PathLike,
     resume: bool | str | os.PathLike,
     overrides: dict[str, Any],
+    run_folder: str | os.PathLike | None = None,
 ) -> _Start:
     """Step 1 of :func:`train`: the run folder (new or resumed, claimed atomically), its settings and its budget."""
     algo, default_conf = METHODS[method]
-    base = Path(log_folder) / method / f"{env_id.split(':')[-1]}_{seed}"
+    base = Path(run_folder) if run_folder is not None else Path(log_folder) / method / f"{env_id.split(':')[-1]}_{seed}"
     if resume:
-        folder = None if resume is True else Path(resume)
+        folder = Path(resume) if resume is not True else base if run_folder is not None else None
         return _resumed_run(base, env_id, method, seed, overrides, n_timesteps, folder)
     hyperparams = {**load_hyperparams(conf_file or CONFIG_DIR / default_conf, env_id), **overrides}
     _check_config(Run(env_id, method, algo, hyperparams, seed, base))  # before the folder is claimed
-    return _new_run(base, env_id, method, algo, seed, hyperparams, n_timesteps)
+    return _new_run(base, env_id, method, algo, seed, hyperparams, n_timesteps, exact=run_folder is not None)
 
 
 def _check_sizes(hyperparams: dict[str, Any]) -> None:
@@ -575,7 +594,9 @@ def _make_callbacks(
 ) -> tuple[CheckpointAfterUpdateCallback, list[BaseCallback]]:
     """Step 4 of :func:`train`: the checkpoints (and time limit) and the optional meta-evaluation."""
     run = start.run
-    checkpoints = CheckpointAfterUpdateCallback(max(save_freq // n_envs, 1), run.folder / "checkpoints", max_time_s=max_time_s)
+    checkpoints = CheckpointAfterUpdateCallback(
+        max(save_freq // n_envs, 1), RunFolder(run.folder).checkpoints_path, max_time_s=max_time_s
+    )
     callbacks: list[BaseCallback] = [checkpoints]
     if meta_eval["freq"] > 0:
         callbacks.append(
@@ -615,6 +636,7 @@ def train(
     max_time_s: float | None = None,
     extra_config: dict[str, Any] | None = None,
     callback: BaseCallback | list[BaseCallback] | None = None,
+    run_folder: str | os.PathLike | None = None,
 ) -> tuple[BaseAlgorithm, Run]:
     """
     Train ``method`` on ``env_id`` from a zoo config, with crash-safe checkpoints (model + VecNormalize),
@@ -651,6 +673,8 @@ def train(
     :param extra_config: more entries for ``config.yml`` (e.g. the study trial the hyper-parameters come from)
     :param callback: more callbacks for ``learn`` (a ``BaseCallback`` or a list of them; SB3's plain functions are
         refused); they run after the run's own (checkpoints, meta-evaluation)
+    :param run_folder: the run folder itself instead of ``<log_folder>/<method>/<env_id>_<seed>`` (a point of an
+        ablation grid, :mod:`sb3_trmrl.points`); a new run there is refused when it holds a trained run
     :return: the trained model and its run (the model as stopped, if ``max_time_s`` stopped it)
     :raises ValueError: on a bad argument or config, before anything is written
     :raises TypeError: on a ``callback`` that is not a ``BaseCallback`` (or a list of them), before anything is written
@@ -675,7 +699,7 @@ def train(
     overrides = dict(overrides or {})
     if isinstance(overrides.get("env_kwargs"), str) and overrides["env_kwargs"].startswith("dict("):
         overrides["env_kwargs"] = evaluate_string(overrides["env_kwargs"])  # as policy_kwargs: dict(...) is taken
-    start = _start_run(env_id, method, conf_file, seed, n_timesteps, log_folder, resume, overrides)
+    start = _start_run(env_id, method, conf_file, seed, n_timesteps, log_folder, resume, overrides, run_folder)
     try:
         start.run.algo_kwargs()  # a resume's overrides, before the envs are built (a new run's were checked whole)
         model = _build_model(start, device, verbose)
@@ -697,8 +721,9 @@ def train(
             )
         except KeyboardInterrupt:  # Ctrl-C, or SIGTERM under sb3-trmrl train: say how to go on
             print(
-                f"\nInterrupted after {model.num_timesteps} env steps; the last checkpoint is in "
-                f"{start.run.folder / 'checkpoints'}. Resume with: sb3-trmrl train {env_id} --resume {start.run.folder}",
+                f"\nInterrupted after {model.num_timesteps} env steps; the last checkpoint is in"
+                f" {RunFolder(start.run.folder).checkpoints_path}. Resume with:"
+                f" sb3-trmrl train {env_id} --resume {start.run.folder}",
                 file=sys.stderr,
             )
             raise
@@ -735,5 +760,5 @@ def _finish(model: BaseAlgorithm, run: Run, total: int, checkpoints: CheckpointA
         return
     normalization = model.get_vec_normalize_env()
     if normalization is not None:
-        save_normalization_atomically(normalization, run.folder / "vecnormalize.pkl")
-    save_model_atomically(model, run.folder / "model.zip")
+        save_normalization_atomically(normalization, RunFolder(run.folder).normalization_path)
+    save_model_atomically(model, RunFolder(run.folder).model_path)
