@@ -1,21 +1,22 @@
 """Learning benchmark: TrMRL vs memoryless MLP vs oracle vs RL² on one env, same budget and protocol.
 
-Resumable: a finished run (``model.zip`` with the budget's steps) is skipped, an interrupted one continues from its
-latest checkpoint, so the job can be stopped and restarted across sessions (a run for another budget is refused: give each
-budget its own ``--runs-folder``); each finished run's meta-test is cached in
-its folder (``benchmark_eval/``, keyed on the model file and the package's source). Results (JSON + PNG plots) go
-to ``benchmarks/results/``; runs (checkpoints, logs) to ``benchmarks/runs/`` (not committed).
+Each run is a point (``sb3_trmrl.points``), trained as the ablation grid trains its points, in
+``<runs-folder>/<method>/<env_id>_<seed>_<digest>``, the digest naming its settings (budget, ``--env-kwargs`` and
+``--params`` included): a finished run is skipped, an interrupted one continues from its latest checkpoint, so the job
+can be stopped and restarted across sessions, and runs of two variants never share a folder; each finished run's
+meta-test is cached in its folder (``benchmark_eval/``, keyed on the model file and the package's source). Results
+(JSON + PNG plots) go to ``benchmarks/results/``; runs (checkpoints, logs) to ``benchmarks/runs/`` (not committed).
 
 Usage:
   python benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --runs trmrl:0,1,2 mlp:0,1,2 oracle:0,1,2 rl2:0 \\
       --ood "velocity_range:(3,4)" --output benchmarks/results/halfcheetahvel.json
 
-A variant of the envs (``--env-kwargs``, for training and meta-test alike) belongs in its own ``--runs-folder``:
+A variant of the envs (``--env-kwargs``, for training and meta-test alike):
   python benchmarks/learning.py TrMRL-ML1-Reach-v0 --budget 2000000 --runs trmrl:0 mlp:0 \\
       --env-kwargs "train_goals:'fresh'" episodes_per_trial:1 --runs-folder benchmarks/runs_fresh \\
       --output benchmarks/results/ml1_reach_fresh.json
 
-So does a variant of the hyper-parameters (``--params``, replacing the config entry's in every listed run):
+A variant of the hyper-parameters (``--params``, replacing the config entry's in every listed run):
   python benchmarks/learning.py TrMRL-HalfCheetahVel-v0 --budget 2000000 --runs trmrl:3 \\
       --params "policy_kwargs:dict(preset='cpu', init_std=0.5, value_function='shared')" \\
       --runs-folder benchmarks/runs_shared_vf --output benchmarks/results/halfcheetahvel_shared_vf.json
@@ -65,37 +66,27 @@ from sb3_trmrl.evaluation import (
 )
 from sb3_trmrl.metaworld_evaluation import evaluate_metaworld
 from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
-from sb3_trmrl.run_folders import CONFIG_FILE, read_run_config
-from sb3_trmrl.training import CONFIG_DIR, METHODS, Run, load_hyperparams, train
+from sb3_trmrl.points import Point, train_point
+from sb3_trmrl.run_folders import RunFolder
+from sb3_trmrl.training import Run
 
 #: the default run folder (``--runs-folder``)
 RUNS = Path("benchmarks/runs")
 
 
-def _finished(folder: Path, budget: int) -> bool:
-    """
-    Whether the run in ``folder`` is trained to ``budget`` steps, read from the final model's own step count
-    (``config.yml`` is rewritten when a run starts or resumes, ``model.zip`` only when it ends).
+def _point(args: argparse.Namespace, method: str, seed: int, env_kwargs: dict[str, Any], params: dict[str, Any]) -> Point:
+    """The run of ``method:seed`` under the command's budget, ``--env-kwargs`` and ``--params``."""
+    return Point(args.env_id, method, seed, args.budget, params=params, env_kwargs=env_kwargs)
 
-    :param folder: the run's folder
-    :param budget: the env steps the run must have
-    :return: ``True`` if ``model.zip`` has at least ``budget`` steps and the run was trained for this budget
-    :raises SystemExit: if the final model was trained for another budget (a larger one, or one being extended),
-        whose numbers would be reported under the wrong budget
-    """
-    model, config = folder / "model.zip", folder / CONFIG_FILE
-    if not model.exists() or not config.exists():
-        return False
-    steps = _model_steps(model)
-    if steps < budget:
-        return False
-    trained_for = int(read_run_config(folder)["n_timesteps"])
-    if trained_for != budget:
-        raise SystemExit(
-            f"{folder} holds a model of {steps} steps from a run for {trained_for} steps, not --budget {budget}: "
-            "give each budget its own --runs-folder"
-        )
-    return True
+
+def _folder(args: argparse.Namespace, method: str, seed: int, env_kwargs: dict[str, Any], params: dict[str, Any]) -> Path:
+    """The run folder of ``method:seed``: ``<runs-folder>/<method>/<env_id>_<seed>_<digest of its settings>``."""
+    return _point(args, method, seed, env_kwargs, params).folder(args.runs_folder).path
+
+
+def _finished(folder: Path, budget: int) -> bool:
+    """Whether the run in ``folder`` has trained to ``budget`` steps (its final model's own step count)."""
+    return RunFolder(folder).is_finished(budget)
 
 
 #: sb3_trmrl modules that cannot change a meta-test result, left out of the cache key (any other module,
@@ -284,34 +275,6 @@ def _mean_adaptation(by_method: dict[str, list[dict[str, Any]]]) -> dict[str, di
             "success_per_episode": np.mean(successes, axis=0).tolist() if has_success else None,
         }
     return merged
-
-
-def _overrides(method: str, env_id: str, env_kwargs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any] | None:
-    """
-    The ``train`` overrides of a run: ``params`` (hyper-parameters replacing the config entry's), and
-    ``env_kwargs`` added to the entry's own (RL²'s ``memory``).
-    """
-    if not env_kwargs:
-        return params or None
-    entry = load_hyperparams(CONFIG_DIR / METHODS[method][1], env_id)
-    return {**params, "env_kwargs": {**(entry.get("env_kwargs") or {}), **env_kwargs}}
-
-
-def _check_variant(folder: Path, env_kwargs: dict[str, Any], params: dict[str, Any]) -> None:
-    """
-    Refuse a finished run trained with other env kwargs or hyper-parameters than the command's (one results
-    file, one variant).
-
-    :raises SystemExit: naming the folder, the key, and both values
-    """
-    hyperparams = Run.from_folder(folder).hyperparams
-    trained_with = hyperparams.get("env_kwargs") or {}
-    for key, value in env_kwargs.items():
-        if trained_with.get(key) != value:
-            raise SystemExit(f"{folder} was trained with env kwargs {trained_with}, not --env-kwargs {key}:{value!r}")
-    for key, value in params.items():
-        if hyperparams.get(key) != value:
-            raise SystemExit(f"{folder} was trained with {key}={hyperparams.get(key)!r}, not --params {key}:{value!r}")
 
 
 def _model_steps(path: Path) -> int:
@@ -540,34 +503,29 @@ def _train_runs(
     validation_episodes = validation.get("meta_eval_episodes", 1)
     started = False
     for method, seed in runs:
-        folder = root / method / f"{args.env_id}_{seed}"
+        folder = _folder(args, method, seed, env_kwargs, params)
         if args.eval_only or _finished(folder, args.budget):
             continue
         left = None if args.max_time is None else max(args.max_time - (time.monotonic() - start), 0.0)
         if left == 0 and started:  # the first run always trains (at least one update), so that reruns progress
             break
         started = True
-        resume = any((folder / "checkpoints").glob("rl_model_*_steps.zip"))
+        resume = bool(RunFolder(folder).checkpoints())
         if resume:  # before any training: a resumed run keeps the selection rule it started with
             _check_validation(folder, args.validation_tasks, validation_episodes)
         print(f"== {method} seed {seed}: {'resuming' if resume else 'training'} to {args.budget} steps", flush=True)
-        train(
-            args.env_id,
-            method=method,
-            seed=seed,
-            n_timesteps=args.budget,
-            log_folder=root,
+        train_point(
+            _point(args, method, seed, env_kwargs, params),
+            root,
             save_freq=100_000,
-            resume=resume,
             progress_bar=False,
             verbose=0,
             meta_eval_freq=max(args.budget // 20, 1),
             **validation,
             device="cpu",
-            overrides=_overrides(method, args.env_id, env_kwargs, params),
             max_time_s=left,
         )
-    unfinished = [f"{m}:{s}" for m, s in runs if not _finished(root / m / f"{args.env_id}_{s}", args.budget)]
+    unfinished = [f"{m}:{s}" for m, s in runs if not _finished(_folder(args, m, s, env_kwargs, params), args.budget)]
     if args.max_time is not None and unfinished and not args.eval_only:
         print(
             f"-- --max-time {args.max_time:g} s reached, {', '.join(unfinished)} not finished: no results written; "
@@ -591,7 +549,7 @@ def main() -> None:
         nargs="*",
         default=[],
         help="hyper-parameters replacing the config entry's in every run, key:value (Python literals, anything else "
-        "a string, like the zoo's -params; a variant: give it its own --runs-folder), "
+        "a string, like the zoo's -params), "
         "e.g. \"policy_kwargs:dict(preset='cpu', value_function='shared')\"",
     )
     parser.add_argument("--runs-folder", type=Path, default=RUNS, help="where the runs live (one per variant)")
@@ -623,7 +581,6 @@ def main() -> None:
         raise SystemExit(f"learning.py: error: {error}") from None
     if "env_kwargs" in params:
         raise SystemExit("Give env kwargs with --env-kwargs, not --params env_kwargs:...")
-    root: Path = args.runs_folder
     runs = [(method, int(seed)) for spec in args.runs for method, seeds in [spec.split(":")] for seed in seeds.split(",")]
     validation = _validation_kwargs(args.validation_tasks, args.validation_episodes)
     validation_episodes = validation.get("meta_eval_episodes", 1)
@@ -631,12 +588,13 @@ def main() -> None:
 
     methods: dict[str, Any] = {}
     by_method: dict[str, list[dict[str, Any]]] = {}  # each finished run's MetaEvalResult.to_dict(), by method
+    folders = {(m, s): _folder(args, m, s, env_kwargs, params) for m, s in runs}
+    finished = [run for run in runs if _finished(folders[run], args.budget)]
     for method, seed in runs:
-        folder = root / method / f"{args.env_id}_{seed}"
-        if not _finished(folder, args.budget):
+        folder = folders[method, seed]
+        if (method, seed) not in finished:
             print(f"-- {method} seed {seed} not finished: left out of the results", flush=True)
             continue
-        _check_variant(folder, env_kwargs, params)
         selection = _check_validation(folder, args.validation_tasks, validation_episodes)  # before any evaluation
         result = _evaluate(folder, args.env_id, None, features=method == "trmrl" and seed == runs[0][1])
         entry = methods.setdefault(method, {"seeds": [], "meta_test_returns": [], "meta_test_success": [], "ood_returns": []})
@@ -663,11 +621,7 @@ def main() -> None:
                 result.features, result.feature_tasks, values, Path(args.output).with_suffix(".pca.png"), key
             )
     output = Path(args.output)
-    wall_time = {
-        f"{m}:{s}": _wall_time(root / m / f"{args.env_id}_{s}")
-        for m, s in runs
-        if _finished(root / m / f"{args.env_id}_{s}", args.budget)
-    }
+    wall_time = {f"{m}:{s}": _wall_time(folders[m, s]) for m, s in finished}
     report = {
         "env_id": args.env_id,
         "budget_steps": args.budget,
@@ -692,10 +646,8 @@ def main() -> None:
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(json.dumps(report, indent=2))
     print(json.dumps(report["summary"], indent=2))
-    folders = [root / m / f"{args.env_id}_{s}" for m, s in runs if _finished(root / m / f"{args.env_id}_{s}", args.budget)]
-    labels = [f.parent.name for f in folders]
-    if folders:
-        plot_learning_curve(folders, output.with_suffix(".learning.png"), labels)
+    if finished:
+        plot_learning_curve([folders[run] for run in finished], output.with_suffix(".learning.png"), [m for m, _ in finished])
         plot_adaptation(_mean_adaptation(by_method), output.with_suffix(".adaptation.png"))
         plot_online_reward(mean_online_curves(by_method), output.with_suffix(".online.png"))
 

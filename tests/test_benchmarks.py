@@ -59,15 +59,24 @@ def test_finished_reads_the_model_steps(learning: ModuleType, tmp_path: Path) ->
     # a 2 M run being extended to 5 M: config.yml already says 5 M, model.zip is still the 2 M model
     extending = _run_folder(tmp_path / "extending", 2_000_000, 5_000_000)
     assert not learning._finished(extending, 5_000_000)  # resumed, not reported as a 5 M result
-    with pytest.raises(SystemExit, match=r"extending.*2000000 steps from a run for 5000000.*--budget 2000000"):
-        learning._finished(extending, 2_000_000)
+    assert not learning._finished(extending, 2_000_000)  # its model is not a run for 2 M steps
+    assert not learning._finished(_run_folder(tmp_path / "larger", 5_000_000, 5_000_000), 2_000_000)
 
 
-def test_finished_refuses_a_larger_budget_run(learning: ModuleType, tmp_path: Path) -> None:
-    larger = _run_folder(tmp_path / "larger", 5_000_000, 5_000_000)
-    assert learning._finished(larger, 5_000_000)
-    with pytest.raises(SystemExit, match=r"run for 5000000 steps, not --budget 2000000"):
-        learning._finished(larger, 2_000_000)
+def test_each_variant_of_a_command_has_its_own_run_folder(learning: ModuleType, tmp_path: Path) -> None:
+    """The folder's digest names the budget, --env-kwargs and --params: variants never share a folder."""
+    args = argparse.Namespace(env_id="TrMRL-PointGoal-v0", budget=800, runs_folder=tmp_path)
+    plain = learning._folder(args, "trmrl", 0, {}, {})
+    assert plain.parent == tmp_path / "trmrl" and plain.name.startswith("TrMRL-PointGoal-v0_0_")
+    others = [
+        learning._folder(args, "trmrl", 0, {"n_transitions": 20}, {}),
+        learning._folder(args, "trmrl", 0, {}, {"gamma": 0.9}),
+        learning._folder(args, "trmrl", 1, {}, {}),
+        learning._folder(
+            argparse.Namespace(env_id="TrMRL-PointGoal-v0", budget=1600, runs_folder=tmp_path), "trmrl", 0, {}, {}
+        ),
+    ]
+    assert len({plain, *others}) == 5
 
 
 def _config(folder: Path, hyperparams: dict[str, object]) -> Path:
@@ -76,19 +85,6 @@ def _config(folder: Path, hyperparams: dict[str, object]) -> Path:
     saved = {"env_id": "TrMRL-PointGoal-v0", "method": "trmrl", "algo": "ppo", "hyperparams": hyperparams, "seed": 0}
     (folder / "config.yml").write_text(yaml.safe_dump(saved))
     return folder
-
-
-def test_params_variant_is_checked(learning: ModuleType, tmp_path: Path) -> None:
-    shared = "dict(preset='cpu', value_function='shared')"
-    folder = _config(tmp_path / "shared", {"policy_kwargs": shared, "env_kwargs": {"n_transitions": 20}})
-    learning._check_variant(folder, {"n_transitions": 20}, {"policy_kwargs": shared})
-    learning._check_variant(folder, {}, {})  # no variant asked: the check is the caller's --runs-folder
-    with pytest.raises(SystemExit, match=r"shared was trained with policy_kwargs=.*shared.*not --params policy_kwargs:"):
-        learning._check_variant(folder, {}, {"policy_kwargs": "dict(preset='cpu')"})
-    with pytest.raises(SystemExit, match=r"not --params gamma:0.99"):
-        learning._check_variant(folder, {}, {"gamma": 0.99})  # absent from the run's config
-    with pytest.raises(SystemExit, match=r"not --env-kwargs n_transitions:5"):
-        learning._check_variant(folder, {"n_transitions": 5}, {})
 
 
 def _model_zip(path: Path, steps: int) -> Path:
@@ -264,15 +260,6 @@ def test_metaworld_rows_get_the_papers_metaworld_protocol(
     assert len(seen) == 2 and entry["paper_metaworld_success"] == [1.0, 1.0]  # cached apart from the paper test
     summary = learning.summarize({"trmrl": {"meta_test_returns": [[0.0]], **entry}})
     assert summary["trmrl"]["paper_metaworld_success_mean"] == 1.0
-
-
-def test_overrides_merge_params_and_env_kwargs(learning: ModuleType) -> None:
-    assert learning._overrides("trmrl", "TrMRL-PointGoal-v0", {}, {}) is None
-    assert learning._overrides("trmrl", "TrMRL-PointGoal-v0", {}, {"gamma": 0.9}) == {"gamma": 0.9}
-    # RL²'s entry has env kwargs of its own (memory across the trial): the command's are added to them
-    merged = learning._overrides("rl2", "TrMRL-PointGoal-v0", {"n_transitions": 20}, {"gamma": 0.9})
-    assert merged is not None and merged["gamma"] == 0.9
-    assert merged["env_kwargs"]["n_transitions"] == 20 and "memory" in merged["env_kwargs"]
 
 
 def test_key_values() -> None:
@@ -560,7 +547,9 @@ def test_learning_time_limit_stops_and_exits_for_a_rerun(
 ) -> None:
     """``--max-time``: each run trains within what is left of it; an unfinished run means no report and status 75."""
     given: list[float | None] = []
-    monkeypatch.setattr(learning, "train", lambda *args, max_time_s=None, **kwargs: given.append(max_time_s))
+    import sb3_trmrl.training
+
+    monkeypatch.setattr(sb3_trmrl.training, "train", lambda *args, max_time_s=None, **kwargs: given.append(max_time_s))
     args = argparse.Namespace(env_id="TrMRL-PointGoal-v0", budget=800, runs_folder=tmp_path, eval_only=False)
     args.validation_tasks, args.max_time = 0, 3600.0
     with pytest.raises(SystemExit) as stopped:
@@ -586,7 +575,8 @@ def test_learning_reports_the_validated_pick_beside_the_final_model(tmp_path: Pa
     done = subprocess.run([*command, "--validation-tasks", "2"], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     report = json.loads(output.read_text())
-    row, folder = report["methods"]["trmrl_best"], tmp_path / "runs" / "trmrl" / "TrMRL-PointGoal-v0_0"
+    (folder,) = (tmp_path / "runs" / "trmrl").glob("TrMRL-PointGoal-v0_0_*")
+    row = report["methods"]["trmrl_best"]
     records = [json.loads(line) for line in (folder / "meta_eval.jsonl").read_text().splitlines()]
     assert {record["split"] for record in records} == {"train"} and {record["n_tasks"] for record in records} == {2}
     with zipfile.ZipFile(folder / "best" / "best_model.zip") as archive:  # the row is best/'s model, not model.zip's
