@@ -1,10 +1,17 @@
-"""Fault-tolerant Optuna studies shared by many machines: storages with heartbeats, retried trials, worker records.
+"""Fault-tolerant Optuna studies shared by many machines: storages, worker liveness, retried trials.
 
 Every study of this project (``sb3-trmrl optimize``, ``sb3-trmrl ablate``) opens its storage with
-:func:`make_storage`: a worker records a heartbeat every ``heartbeat_interval`` seconds while it runs a trial; a trial
-whose heartbeat is older than the grace period (twice the interval) belonged to a killed worker, becomes ``FAIL`` when
-the next worker starts a trial, and :func:`retry_callback` queues it again with the same parameters and user attributes
-(so a training trial knows its run folder and resumes from its last checkpoint).
+:func:`make_storage` and tells dead workers from live ones in two ways (:func:`fail_dead_trials`):
+
+- each worker holds a :class:`WorkerLock` while it runs trials, and records its path on each trial
+  (:func:`record_worker`): a trial whose worker's lock is free belonged to a killed worker. A suspended worker keeps
+  its lock, so it is never taken for dead. This needs only a file system shared by the workers (a journal file's);
+- on an RDB storage, Optuna's heartbeats (every ``heartbeat_interval`` seconds; stale after twice that), for machines
+  that share the database but no file system. A beat that the database misses is retried, not fatal.
+
+A dead worker's trial becomes ``FAIL`` and :func:`retry_callback` queues it again with the same parameters and user
+attributes, so a training trial finds its run folder and resumes from its last checkpoint. Only Optuna's public API
+is used.
 """
 
 from __future__ import annotations
@@ -12,7 +19,6 @@ from __future__ import annotations
 import json
 import os
 import socket
-import time
 import warnings
 from collections.abc import Callable, Generator
 from pathlib import Path
@@ -20,17 +26,16 @@ from typing import Any
 
 import optuna
 from optuna.storages import BaseStorage, JournalStorage, RDBStorage
-from optuna.storages._heartbeat import BaseHeartbeat
 from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
 from optuna.trial import FrozenTrial, TrialState
 
 __all__ = [
     "DEFAULT_HEARTBEAT_INTERVAL",
     "MAX_RETRY",
-    "HeartbeatJournalStorage",
     "RepairingJournalFileBackend",
     "ResilientRDBStorage",
-    "fail_stale_trials",
+    "WorkerLock",
+    "fail_dead_trials",
     "load_trial",
     "make_storage",
     "rdb_url",
@@ -38,13 +43,16 @@ __all__ = [
     "retry_callback",
     "storage_file_missing",
     "trial_summary",
+    "worker_alive",
+    "workers_folder",
 ]
 
 #: seconds between a worker's heartbeats; a trial is stale after twice this
 DEFAULT_HEARTBEAT_INTERVAL = 60
 #: how often a killed worker's trial is re-run before it stays failed
 MAX_RETRY = 3
-_HEARTBEAT_ATTR = "heartbeat"
+#: the user attribute of a trial with the path of its worker's :class:`WorkerLock`
+_WORKER_LOCK_ATTR = "worker_lock"
 
 
 #: the start of every line Optuna's journal writes (``json.dumps`` of a dict whose first key is ``op_code``)
@@ -171,56 +179,103 @@ class ResilientRDBStorage(RDBStorage):
             _missed_beat(self, trial_id, error)
 
 
-class HeartbeatJournalStorage(JournalStorage, BaseHeartbeat):
+class WorkerLock:
     """
-    Optuna's journal-file storage with heartbeats (Optuna supports them on RDB storages only): each heartbeat is the
-    trial's ``heartbeat`` system attribute (wall-clock seconds); a RUNNING trial counts from its start until it beats
-    (a retried trial's copied attribute is its dead predecessor's beat).
+    A worker's liveness: an ``fcntl.flock`` on ``<folder>/<host>-<pid>.lock`` that the worker holds while it runs
+    trials, and that the operating system drops when the process ends, however it ends. A suspended (``SIGSTOP``)
+    worker, or one cut from its database for a while, still holds it: it is alive, and its trial is not taken from
+    it. Every machine that shares ``folder`` (one machine, or a shared file system) can tell.
 
-    :param path: the journal file (one machine, or a file system that all workers share)
-    :param heartbeat_interval: seconds between heartbeats
-    :param grace_period: seconds without a heartbeat after which a RUNNING trial is stale
-    :param failed_trial_callback: called with each trial that was failed for being stale
+    :param folder: the folder of the workers' locks (created if missing)
     """
 
-    def __init__(
-        self,
-        path: str | os.PathLike,
-        heartbeat_interval: int,
-        grace_period: int,
-        failed_trial_callback: Callable[[optuna.Study, FrozenTrial], None] | None = None,
-    ) -> None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        super().__init__(RepairingJournalFileBackend(str(path)))
-        self._heartbeat_interval, self._grace_period = heartbeat_interval, grace_period
-        self._failed_trial_callback = failed_trial_callback
+    def __init__(self, folder: str | os.PathLike) -> None:
+        self.path = (Path(folder) / f"{socket.gethostname()}-{os.getpid()}.lock").absolute()
+        self._file: Any = None
 
-    def record_heartbeat(self, trial_id: int) -> None:
+    def __enter__(self) -> WorkerLock:
+        import fcntl
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "a")
+        fcntl.flock(self._file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self._file.close()  # drops the lock
+        self.path.unlink(missing_ok=True)
+
+
+def worker_alive(trial: FrozenTrial, journal: bool = False) -> bool | None:
+    """
+    Whether the worker of a running trial lives, as its :class:`WorkerLock` says; None when this machine cannot
+    tell (the trial records no lock, or one on another machine's disk).
+
+    :param trial: a trial that :func:`record_worker` recorded
+    :param journal: whether the study is a journal file: its workers keep their locks beside it, so a lock that this
+        file system lacks belongs to no live worker (a journal carried to another machine)
+    """
+    import fcntl
+
+    path = trial.user_attrs.get(_WORKER_LOCK_ATTR)
+    if path is None:
+        return None
+    try:
+        file = open(path, "a")
+    except FileNotFoundError:  # gone with its worker, or on another machine's disk
+        return False if journal or trial.user_attrs.get("host") == socket.gethostname() else None
+    with file:
         try:
-            self.set_trial_system_attr(trial_id, _HEARTBEAT_ATTR, time.time())
-        except optuna.exceptions.UpdateFinishedTrialError:
-            pass  # the trial ended between two beats
-        except OSError as error:  # a shared file system briefly away: the next beat retries
-            _missed_beat(self, trial_id, error)
+            fcntl.flock(file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return True
+        fcntl.flock(file.fileno(), fcntl.LOCK_UN)
+    return False
 
-    def _get_stale_trial_ids(self, study_id: int) -> list[int]:
-        now = time.time()
-        stale = []
-        for trial in self.get_all_trials(study_id, deepcopy=False, states=(TrialState.RUNNING,)):
-            # a retried trial inherits its dead predecessor's last beat: its own start counts until it beats
-            beats = [float(trial.system_attrs.get(_HEARTBEAT_ATTR, 0.0))]
-            if trial.datetime_start is not None:
-                beats.append(trial.datetime_start.timestamp())
-            beat = max(beats) or None
-            if beat is not None and now - beat > self._grace_period:
-                stale.append(trial._trial_id)
-        return stale
 
-    def get_heartbeat_interval(self) -> int | None:
-        return self._heartbeat_interval
+def fail_dead_trials(study: optuna.Study, journal: bool = False) -> list[int]:
+    """
+    Fail the running trials of dead workers, and queue each again (:func:`retry_callback`, at most
+    :data:`MAX_RETRY` times): on an RDB storage, Optuna's ``fail_stale_trials`` for the trials whose heartbeat is
+    past the grace period; on any storage, the trials whose :class:`WorkerLock` is free (:func:`worker_alive`). A
+    worker that two machines find dead at one moment is failed and queued once (the second ``tell`` is refused).
 
-    def get_heartbeat_stale_trial_callback(self) -> Callable[[optuna.Study, FrozenTrial], None] | None:
-        return self._failed_trial_callback
+    :param study: the study
+    :param journal: whether the study is a journal file (:func:`worker_alive`)
+    :return: the numbers of the trials failed here by their worker lock
+    """
+    with warnings.catch_warnings():  # Optuna calls heartbeats experimental; this project relies on them
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        optuna.storages.fail_stale_trials(study)
+    failed = []
+    for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        if worker_alive(trial, journal) is not False:
+            continue
+        try:
+            study.tell(trial.number, state=TrialState.FAIL)
+        except RuntimeError:
+            pass  # a GridSampler whose grid is spent calls Study.stop after the state is set: outside optimize it raises
+        except (ValueError, AssertionError, optuna.exceptions.UpdateFinishedTrialError):
+            continue  # another worker failed it first
+        ended = next(t for t in study.get_trials(deepcopy=False) if t.number == trial.number)
+        retry_callback()(study, ended)
+        failed.append(trial.number)
+    return failed
+
+
+def workers_folder(storage: str | os.PathLike, log_folder: str | os.PathLike) -> Path:
+    """
+    Where the workers of a study hold their :class:`WorkerLock`: beside a journal file (``<file>.workers``), which
+    every worker of it shares; for a database, ``<log_folder>/.workers``.
+
+    >>> str(workers_folder("logs/study.log", "logs")), str(workers_folder("postgresql://db/studies", "logs"))
+    ('logs/study.log.workers', 'logs/.workers')
+
+    :param storage: the study's storage
+    :param log_folder: the worker's log folder
+    """
+    text = str(storage)
+    return Path(f"{text}.workers") if text.endswith(".log") else Path(log_folder) / ".workers"
 
 
 def retry_callback() -> Callable[[optuna.Study, FrozenTrial], None]:
@@ -234,18 +289,6 @@ def retry_callback() -> Callable[[optuna.Study, FrozenTrial], None]:
     with warnings.catch_warnings():  # Optuna marks heartbeats experimental; this project depends on them on purpose
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         return callback_class(max_retry=MAX_RETRY)
-
-
-def fail_stale_trials(study: optuna.Study) -> None:
-    """
-    Optuna's ``fail_stale_trials``: the RUNNING trials of dead workers become ``FAIL`` and the storage's retry callback
-    queues them again (Optuna calls it experimental; this project relies on it, so the warning is not shown).
-
-    :param study: the study
-    """
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        optuna.storages.fail_stale_trials(study)
 
 
 def rdb_url(url: str) -> str:
@@ -295,7 +338,8 @@ def make_storage(storage: str | os.PathLike, heartbeat_interval: int = DEFAULT_H
     A study storage with heartbeats (grace period: twice the interval) and :data:`MAX_RETRY` retries of the trials
     of killed workers.
 
-    - a path ending in ``.log``: a journal file (:class:`HeartbeatJournalStorage`; one machine, no server);
+    - a path ending in ``.log``: a journal file (:class:`RepairingJournalFileBackend`; one machine or a shared file
+      system, no server); its workers' liveness is their :class:`WorkerLock`, which needs no heartbeat;
     - ``postgresql://user:pass@host/db`` (shared by many machines), ``sqlite:///study.db`` or another SQLAlchemy
       URL: :class:`ResilientRDBStorage` (Optuna's ``RDBStorage``, heartbeats that survive a database briefly away).
 
@@ -308,7 +352,8 @@ def make_storage(storage: str | os.PathLike, heartbeat_interval: int = DEFAULT_H
     text = str(storage)
     retry = retry_callback()
     if text.endswith(".log"):
-        return HeartbeatJournalStorage(text, heartbeat_interval, 2 * heartbeat_interval, retry)
+        Path(text).parent.mkdir(parents=True, exist_ok=True)
+        return JournalStorage(RepairingJournalFileBackend(text))
     if "://" in text:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
@@ -324,15 +369,19 @@ def make_storage(storage: str | os.PathLike, heartbeat_interval: int = DEFAULT_H
     )
 
 
-def record_worker(trial: optuna.Trial, run_folder: str | os.PathLike | None = None) -> None:
+def record_worker(trial: optuna.Trial, run_folder: str | os.PathLike | None = None, worker: WorkerLock | None = None) -> None:
     """
-    Record on a trial who runs it: ``host``, ``pid`` and, for a training trial, its ``run_folder``.
+    Record on a trial who runs it: ``host``, ``pid``, the worker's :class:`WorkerLock` and, for a training trial,
+    its ``run_folder``.
 
     :param trial: the running trial
     :param run_folder: the trial's run folder
+    :param worker: the lock this worker holds
     """
     trial.set_user_attr("host", socket.gethostname())
     trial.set_user_attr("pid", os.getpid())
+    if worker is not None:
+        trial.set_user_attr(_WORKER_LOCK_ATTR, str(worker.path))
     if run_folder is not None:
         trial.set_user_attr("run_folder", str(run_folder))
 

@@ -216,7 +216,8 @@ def optimize(argv: list[str]) -> None:
     --storage logs/study.log --study-name trmrl`` takes the zoo's own arguments (``-optimize`` and
     ``--gym-packages sb3_trmrl`` are added when missing) plus ``--heartbeat-interval SECONDS`` (default 60). With
     ``--storage`` (a ``.log`` journal file, ``postgresql://…`` or ``sqlite:///…``) the workers beat every interval;
-    a killed worker's trial becomes ``FAIL`` after twice that and is re-run by the next worker, and
+    a killed worker's trial becomes ``FAIL`` (its :class:`~sb3_trmrl.studies.WorkerLock` is free, or on a database
+    its heartbeat is older than twice the interval) and is re-run by the next worker, and
     ``--max-total-trials`` counts only finished and live trials. Each trial records its worker's ``host`` and ``pid``.
     TrMRLPolicy entries are those :func:`is_trmrl_policy` accepts (the alias or a dotted path). Entries with another
     policy (the baselines) keep the zoo's own sampler. The zoo's ``-optimize`` without this launcher samples
@@ -229,7 +230,14 @@ def optimize(argv: list[str]) -> None:
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
 
     import sb3_trmrl  # noqa: F401  (registers the env ids and the policy alias)
-    from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, fail_stale_trials, make_storage, record_worker
+    from sb3_trmrl.studies import (
+        DEFAULT_HEARTBEAT_INTERVAL,
+        WorkerLock,
+        fail_dead_trials,
+        make_storage,
+        record_worker,
+        workers_folder,
+    )
 
     argv = list(argv)
     interval_text = _pop_option(argv, "--heartbeat-interval")
@@ -239,6 +247,9 @@ def optimize(argv: list[str]) -> None:
         raise ValueError(f"--heartbeat-interval: not a whole number of seconds: {interval_text!r}") from None
     storage_text = _option(argv, "--storage")
     storage = None if storage_text is None else make_storage(storage_text, interval)
+    log_folder = _option(argv, "-f") or _option(argv, "--log-folder") or "logs"
+    worker = WorkerLock(workers_folder(storage_text or "", log_folder))
+    journal = str(storage_text).endswith(".log")
     zoo_sampler = HYPERPARAMS_SAMPLER["ppo"]
     zoo_objective = ExperimentManager.objective
     zoo_create_study = optuna.create_study
@@ -246,7 +257,7 @@ def optimize(argv: list[str]) -> None:
 
     def objective(self: ExperimentManager, trial: optuna.Trial) -> float:
         current["hyperparams"] = self._hyperparams  # the entry the sampler is called for
-        record_worker(trial, getattr(self, "optimization_log_path", None))
+        record_worker(trial, getattr(self, "optimization_log_path", None), worker)
         return zoo_objective(self, trial)
 
     def sampler(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]) -> dict[str, Any]:
@@ -259,7 +270,7 @@ def optimize(argv: list[str]) -> None:
         if storage is not None:
             kwargs["storage"] = storage
         study = zoo_create_study(*args, **kwargs)
-        fail_stale_trials(study)  # before the zoo counts trials: a dead worker's trial is not live
+        fail_dead_trials(study, journal)  # before the zoo counts trials: a dead worker's trial is not live
         return study
 
     if "-optimize" not in argv and "--optimize-hyperparameters" not in argv:
@@ -270,7 +281,8 @@ def optimize(argv: list[str]) -> None:
     ExperimentManager.objective = objective  # type: ignore[method-assign]
     optuna.create_study = create_study
     try:
-        _run_zoo_module("rl_zoo3.train", argv)
+        with worker:
+            _run_zoo_module("rl_zoo3.train", argv)
     finally:
         HYPERPARAMS_SAMPLER["ppo"] = zoo_sampler
         ExperimentManager.objective = zoo_objective  # type: ignore[method-assign]

@@ -7,6 +7,7 @@ import shutil
 import socket
 import subprocess
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -73,8 +74,24 @@ def small_model() -> PPO:
     return PPO("TrMRLPolicy", "TrMRL-PointGoal-v0", n_steps=40, batch_size=40, n_epochs=1, seed=0, policy_kwargs=SMALL_POLICY)
 
 
+@dataclass
+class PostgresCluster:
+    """A throwaway PostgreSQL cluster: its URL, and its server stopped and started again (a database restart)."""
+
+    url: str
+    pg_ctl: list[str]
+    options: str
+    log: Path
+
+    def stop(self) -> None:
+        subprocess.run([*self.pg_ctl, "-m", "fast", "-w", "stop"], check=True, capture_output=True)
+
+    def start(self) -> None:
+        subprocess.run([*self.pg_ctl, "-o", self.options, "-l", str(self.log), "-w", "start"], check=True, capture_output=True)
+
+
 @pytest.fixture
-def postgres():
+def postgres_cluster():
     """A throwaway PostgreSQL cluster on a free port (as user postgres when run as root), stopped and removed afterwards."""
     pytest.importorskip("psycopg")
     binaries = Path("/usr/lib/postgresql/15/bin")
@@ -94,11 +111,22 @@ def postgres():
         subprocess.run(
             [*prefix, str(binaries / "initdb"), "-D", str(data), "-A", "trust", "-U", "trmrl"], check=True, capture_output=True
         )
-        options = f"-p {port} -k {home} -c listen_addresses=127.0.0.1"
-        subprocess.run([*pg_ctl, "-o", options, "-l", str(home / "log"), "-w", "start"], check=True, capture_output=True)
+        cluster = PostgresCluster(
+            f"postgresql://trmrl@127.0.0.1:{port}/studies",
+            pg_ctl,
+            f"-p {port} -k {home} -c listen_addresses=127.0.0.1",
+            home / "log",
+        )
+        cluster.start()
         createdb = [*prefix, str(binaries / "createdb"), "-h", "127.0.0.1", "-p", str(port), "-U", "trmrl", "studies"]
         subprocess.run(createdb, check=True, capture_output=True)
-        yield f"postgresql://trmrl@127.0.0.1:{port}/studies"
+        yield cluster
     finally:
         subprocess.run([*pg_ctl, "-m", "immediate", "stop"], capture_output=True)
         shutil.rmtree(home, ignore_errors=True)
+
+
+@pytest.fixture
+def postgres(postgres_cluster: PostgresCluster) -> str:
+    """The URL of a throwaway PostgreSQL cluster (:func:`postgres_cluster`)."""
+    return postgres_cluster.url

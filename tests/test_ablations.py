@@ -1,7 +1,8 @@
-"""Ablation studies: variants, a shared grid that survives a killed worker, the report and its figure."""
+"""Ablation studies: variants, a shared grid that survives killed, suspended and failing workers, the report."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -10,31 +11,46 @@ import shutil
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
+import optuna
 import pytest
 import yaml
 
 pytest.importorskip("optuna")
 
-from optuna.distributions import CategoricalDistribution
-from optuna.trial import TrialState, create_trial
+from optuna.trial import TrialState
 
 from sb3_trmrl.ablations import AblationStudy, point_status, report, run_points, runner, study_variants
+from sb3_trmrl.ablations.migration import migrate_journal
 from sb3_trmrl.ablations.reports import add_statistics
-from sb3_trmrl.ablations.results import PROGRESS_ATTR, PointResult, point_results, result_key, store_results
-from sb3_trmrl.ablations.runner import requeue_failed
-from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy
+from sb3_trmrl.ablations.results import PROGRESS_ATTR, RESULT_ATTR, PointResult, point_results
+from sb3_trmrl.ablations.runner import PointsFailedError, requeue_failed
 from sb3_trmrl.ablations.status import print_status
 from sb3_trmrl.cli import main
-from sb3_trmrl.plots import read_progress
-from sb3_trmrl.studies import record_worker
+from sb3_trmrl.studies import make_storage
 from sb3_trmrl.training import CONFIG_DIR
 
 ENV_ID = "TrMRL-PointGoal-v0"
+#: a committed journal (already of the present layout)
+JOURNAL = (
+    Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "ablations" / "storage" / "layers_halfcheetahvel.log"
+)
+
+
+def _grid(tmp_path, values, seeds, budget, heartbeat_interval=60, study_name=None, storage=None) -> AblationStudy:
+    variants, logs = study_variants("heads", values), tmp_path / "logs" / "ablations"
+    storage = storage or str(tmp_path / "s.log")
+    return AblationStudy("heads", ENV_ID, variants, seeds, budget, storage, logs, 640, heartbeat_interval, study_name)
+
+
+def _ablate(tmp_path, *options: str) -> list[str]:
+    """``sb3-trmrl ablate heads`` in a subprocess, on the grid of :func:`_grid`."""
+    command = [sys.executable, "-m", "sb3_trmrl", "ablate", "heads", ENV_ID, "--save-freq", "640"]
+    command += ["--storage", str(tmp_path / "s.log"), "--log-folder", str(tmp_path / "logs" / "ablations"), *options]
+    return command
 
 
 def test_variants():
@@ -72,9 +88,11 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
     command = ["ablate", "heads", ENV_ID, "--values", "1,2", "--seeds", "0", "--budget", "1280", "--storage", "s.log"]
     main(command)
     point_lines = [line for line in capsys.readouterr().out.splitlines() if " env steps (" in line]  # one per point
-    assert sorted(line.split(", ")[:2] for line in point_lines) == [  # Optuna's grid sampler picks the order
+    assert sorted(line.split(", ")[:2] for line in point_lines) == [
         [f"ablate heads {ENV_ID}: {label}", "seed 0: 1280 of 1280 env steps (100 %)"] for label in ("1", "2")
     ]
+    study = _grid(tmp_path, ["1", "2"], [0], 1280).open()
+    assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 2, "the grid sampler's trials: one per point"
     main([*command, "--report", "r.json"])
     report = json.loads((tmp_path / "r.json").read_text())
     assert set(report) == {
@@ -97,8 +115,9 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
     ]
     assert report["trend"]["n_points"] == 2 and report["trend"]["verdict"] == "inconclusive at 2 points"
     assert (tmp_path / "r.png").stat().st_size > 10_000
-    # each point is an ordinary run folder
-    folder = tmp_path / "logs" / "ablations" / f"heads_{ENV_ID}" / "2" / "trmrl" / f"{ENV_ID}_0"
+    # each point is an ordinary run folder, named by its settings
+    folder = _grid(tmp_path, ["2"], [0], 1280).run_folder("2", 0).path
+    assert re.fullmatch(rf"{ENV_ID}_0_[0-9a-f]{{12}}", folder.name) and folder.parent.name == "trmrl"
     assert (folder / "model.zip").exists() and (folder / "meta_test.json").exists()
     main(["evaluate", str(folder / "model.zip"), ENV_ID, "--n-tasks", "1", "--n-episodes", "1"])
     capsys.readouterr()
@@ -108,17 +127,17 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
     main([*command, "--status"])
     lines = capsys.readouterr().out.splitlines()
     assert lines[1].split()[:5] == ["1", "0", "complete", "1.28k", "/"] and lines[-1].startswith("2 of 2 points complete")
-    # the grid is done: another call trains nothing
+    # the grid is done: another call trains nothing, and creates no trial
     assert run_points(_grid(tmp_path, ["1", "2"], [0], 1280)) == 0
-    # another grid under its own name reads the finished points from their folders instead of retraining them
+    assert len(_grid(tmp_path, ["1", "2"], [0], 1280).open().trials) == 2
+    # another grid under its own name finds the finished points in their folders instead of retraining them
     trained = folder / "model.zip"
     before = trained.stat().st_mtime_ns
     other = _grid(tmp_path, ["2"], [0], 1280, study_name="other")
-    assert run_points(other) == 0, "its result is stored from the folder: nothing to run"
-    assert trained.stat().st_mtime_ns == before and [row["state"] for row in point_status(other)] == ["complete"]
-    # the folders do not name the budget: another budget in the same log folder is refused, not mixed in
-    with pytest.raises(ValueError, match=r"holds a run of 1280 env steps, not this grid's --budget 2560"):
-        run_points(_grid(tmp_path, ["1", "2"], [0], 2560))
+    assert run_points(other) == 1 and trained.stat().st_mtime_ns == before
+    assert [row["state"] for row in point_status(other)] == ["complete"]
+    # another budget in the same log folder is another run folder: nothing is mixed in
+    assert _grid(tmp_path, ["2"], [0], 2560).run_folder("2", 0).path != folder
     with pytest.raises(ValueError, match="No study 'ablate-heads-TrMRL-PointGoal-v0-2560'"):
         point_status(_grid(tmp_path, ["1", "2"], [0], 2560))
     elsewhere = tmp_path / "elsewhere"
@@ -127,30 +146,23 @@ def test_ablate_and_report_on_a_clean_folder(tmp_path, monkeypatch, capsys):
     assert not elsewhere.exists(), "the status of a grid nobody started creates nothing"
 
 
-def test_a_point_that_another_study_ran_is_copied_not_trained(tmp_path, monkeypatch):
+def test_a_point_that_another_study_ran_is_its_run_not_trained_again(tmp_path, monkeypatch):
     """T-Fixup is the base architecture's init and 8 its heads: the tfixup study's ``tfixup`` point is heads' ``8``."""
     monkeypatch.chdir(tmp_path)
     common = ["--seeds", "0", "--budget", "1280", "--storage", "s.log"]
     main(["ablate", "heads", ENV_ID, "--values", "8", *common])
+    heads = _grid(tmp_path, ["8"], [0], 1280).run_folder("8", 0)
+    before = heads.model_path.stat().st_mtime_ns
     main(["ablate", "tfixup", ENV_ID, "--values", "tfixup,none", *common])
-    studies = tmp_path / "logs" / "ablations"
-    heads, tfixup, none = (
-        studies / f"{study}_{ENV_ID}" / label / "trmrl" / f"{ENV_ID}_0"
-        for study, label in (("heads", "8"), ("tfixup", "tfixup"), ("tfixup", "none"))
-    )
-    config = yaml.safe_load((tfixup / "config.yml").read_text())
-    assert config["same_run_as"] == f"heads_{ENV_ID}/8/trmrl/{ENV_ID}_0"
-    record = {"study": "tfixup", "variant": "tfixup", "policy_kwargs": {"tfixup": True, "layer_norm": None}}
-    assert config["ablation"] == record
-    assert (tfixup / "model.zip").read_bytes() == (heads / "model.zip").read_bytes()
-    assert (tfixup / "meta_test.json").read_text() == (heads / "meta_test.json").read_text()
-    assert not (tfixup / "checkpoints").exists()
-    assert "same_run_as" not in yaml.safe_load((none / "config.yml").read_text())
+    tfixup = AblationStudy("tfixup", ENV_ID, study_variants("tfixup", ["tfixup", "none"]), [0], 1280, "s.log")
+    assert tfixup.run_folder("tfixup", 0) == heads and heads.model_path.stat().st_mtime_ns == before
+    assert tfixup.run_folder("none", 0) != heads
+    assert len(list((tmp_path / "logs" / "ablations" / "trmrl").iterdir())) == 2
     references = ["--reference", "memoryless bound=-14.63", "--reference", "oracle=-3"]
     main(["ablate", "tfixup", ENV_ID, "--values", "tfixup,none", *common, "--report", "r.json", *references])
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["references"] == {"memoryless bound": -14.63, "oracle": -3.0}
-    assert [v["same_run_as"] for v in report["variants"]] == [{"0": f"heads_{ENV_ID}/8/trmrl/{ENV_ID}_0"}, {}]
+    assert report["variants"][0]["final"] == [round(heads.meta_test().score(), 6)]
     for bad in (["oracle"], ["oracle=nan"], ["oracle=1", "oracle=2"]):
         with pytest.raises(SystemExit):
             main(["ablate", "tfixup", ENV_ID, *common, "--report", "r.json", *(f"--reference={x}" for x in bad)])
@@ -164,68 +176,6 @@ def test_a_report_of_a_grid_no_worker_started_is_refused(tmp_path, monkeypatch):
     with pytest.raises(SystemExit, match=r"No study 'ablate-heads-.*-1000000' in 's.log': no worker has started"):
         main(["ablate", "heads", ENV_ID, "--storage", "s.log", "--report", "r.json"])
     assert not (tmp_path / "r.json").exists()
-
-
-def test_a_copy_keeps_the_order_of_a_resumed_runs_segments(tmp_path):
-    """A resumed source's curve is its segments in time order (the later wins): the copy must read the same curve."""
-    source, copy = tmp_path / "source", tmp_path / "copy"
-    header = "time/total_timesteps,rollout/ep_rew_mean\n"
-    for name, rows, mtime in (
-        ("progress_before_100.csv", "100,1\n200,-999\n", 1000),
-        ("progress.csv", "200,2\n300,3\n", 2000),
-    ):
-        (source / name).parent.mkdir(parents=True, exist_ok=True)
-        (source / name).write_text(header + rows)
-        os.utime(source / name, (mtime, mtime))
-    for name in ("config.yml", "model.zip", "meta_test.json"):
-        (source / name).write_text("{}")
-    copy_finished_run(source, copy, {"ablation": {}}, tmp_path)
-    assert [list(a) for a in read_progress(copy)] == [list(a) for a in read_progress(source)] == [[100, 200, 300], [1, 2, 3]]
-    assert yaml.safe_load((copy / "config.yml").read_text())["same_run_as"] == "source"
-
-
-def test_a_copy_cut_before_its_model_is_emptied(tmp_path):
-    folder = tmp_path / "point"
-    (folder / "monitor").mkdir(parents=True)
-    (folder / "monitor" / "0.monitor.csv").write_text("x")
-    (folder / "vecnormalize.pkl").write_text("x")
-    (folder / ".lock").write_text("")
-    (folder / "config.yml").write_text(yaml.safe_dump({"same_run_as": "other"}))
-    remove_unfinished_copy(folder)
-    assert [path.name for path in folder.iterdir()] == [".lock"]
-    (folder / "config.yml").write_text(yaml.safe_dump({"seed": 0}))  # a trained run's folder is left alone
-    remove_unfinished_copy(folder)
-    assert (folder / "config.yml").exists()
-
-
-def _grid(tmp_path, values, seeds, budget, heartbeat_interval=60, study_name=None) -> AblationStudy:
-    variants, storage, logs = study_variants("heads", values), str(tmp_path / "s.log"), tmp_path / "logs" / "ablations"
-    return AblationStudy("heads", ENV_ID, variants, seeds, budget, storage, logs, 640, heartbeat_interval, study_name)
-
-
-def test_a_killed_workers_point_resumes_from_its_checkpoint(tmp_path):
-    command = [
-        sys.executable, "-m", "sb3_trmrl", "ablate", "heads", ENV_ID, "--values", "2", "--seeds", "0", "--budget", "6400",
-        "--save-freq", "640", "--heartbeat-interval", "1", "--storage", str(tmp_path / "s.log"),
-        "--log-folder", str(tmp_path / "logs" / "ablations"),
-    ]  # fmt: skip
-    worker = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    checkpoints = tmp_path / "logs" / "ablations" / f"heads_{ENV_ID}" / "2" / "trmrl" / f"{ENV_ID}_0" / "checkpoints"
-    deadline = time.monotonic() + 120
-    while not list(checkpoints.glob("rl_model_*_steps.zip")) and time.monotonic() < deadline and worker.poll() is None:
-        time.sleep(0.05)
-    os.kill(worker.pid, signal.SIGKILL)
-    worker.wait()
-    assert list(checkpoints.glob("rl_model_*_steps.zip"))
-    (row,) = point_status(_grid(tmp_path, ["2"], [0], 6400, heartbeat_interval=1))
-    assert row["state"] == "running, worker dead" and 0 < row["steps"] < 6400 and row["meta_test"] is None
-    time.sleep(2.5)  # past the grace period
-    assert run_points(_grid(tmp_path, ["2"], [0], 6400, heartbeat_interval=1)) == 1
-    folder = checkpoints.parent
-    assert list(folder.glob("progress_before_*.csv")), "the retry resumed from the checkpoint, not from step 0"
-    study = _grid(tmp_path, ["2"], [0], 6400).open()
-    assert [t.state.name for t in study.trials] == ["FAIL", "COMPLETE"]
-    assert study.trials[1].user_attrs["run_folder"] == str(folder)
 
 
 @pytest.mark.parametrize(
@@ -276,19 +226,20 @@ def test_the_python_example_of_the_docs_runs(tmp_path, monkeypatch):
     assert (tmp_path / "heads.png").exists()
 
 
-def test_a_conf_file_is_the_base_and_its_run_folders_are_kept_apart(tmp_path, monkeypatch):
-    """``--conf-file`` replaces the packaged ppo.yml as the base; a grid of another base is refused in its folders."""
+def test_a_conf_file_is_the_base_and_its_points_are_runs_of_their_own(tmp_path, monkeypatch):
+    """``--conf-file`` replaces the packaged ppo.yml as the base; its points are other run folders, named by digest."""
     monkeypatch.chdir(tmp_path)
     entry = yaml.safe_load((CONFIG_DIR / "ppo.yml").read_text())[ENV_ID]
     (tmp_path / "mine.yml").write_text(yaml.safe_dump({ENV_ID: {**entry, "gamma": 0.5}}))
     command = ["ablate", "heads", ENV_ID, "--values", "1", "--seeds", "0", "--budget", "1280", "--storage", "s.log"]
     main([*command, "--conf-file", "mine.yml"])
-    folder = tmp_path / "logs" / "ablations" / f"heads_{ENV_ID}" / "1" / "trmrl" / f"{ENV_ID}_0"
-    saved = yaml.safe_load((folder / "config.yml").read_text())
-    assert saved["hyperparams"]["gamma"] == 0.5 and saved["ablation"]["conf_file"] == "mine.yml"
-    assert re.fullmatch(r"[0-9a-f]{12}", saved["ablation"]["base"]) and (folder / "meta_test.json").exists()
-    held = rf"holds a run of mine.yml \(base {saved['ablation']['base']}\), not of this grid's the packaged ppo.yml"
-    with pytest.raises(SystemExit, match=held + ": give each --conf-file its own --log-folder"):
+    mine = AblationStudy("heads", ENV_ID, study_variants("heads", ["1"]), [0], 1280, "s.log", conf_file="mine.yml")
+    assert re.fullmatch(r"[0-9a-f]{12}", mine.base_id or "") and mine.name == f"ablate-heads-{ENV_ID}-1280"
+    folder = mine.run_folder("1", 0)
+    assert folder.config()["hyperparams"]["gamma"] == 0.5 and folder.meta_test() is not None
+    packaged = AblationStudy("heads", ENV_ID, study_variants("heads", ["1"]), [0], 1280, "s.log")
+    assert packaged.run_folder("1", 0) != folder
+    with pytest.raises(SystemExit, match=r"holds another grid"):  # same study name, another base
         main(command)
 
 
@@ -297,86 +248,210 @@ def test_the_storage_alone_holds_the_finished_points(tmp_path, monkeypatch, caps
     monkeypatch.chdir(tmp_path)
     command = ["ablate", "heads", ENV_ID, "--values", "1", "--seeds", "0", "--budget", "1280", "--storage", "s.log"]
     main(command)
-    study = _grid(tmp_path, ["1"], [0], 1280).open()
-    (trial,) = study.trials
-    stored = PointResult.from_dict(study.user_attrs[result_key("1", 0)])
+    grid = _grid(tmp_path, ["1"], [0], 1280)
+    (trial,) = grid.open().trials
+    stored = PointResult.from_dict(trial.user_attrs[RESULT_ATTR])
     assert stored.steps[-1] == 1280 and len(stored.values) == len(stored.steps) and stored.fps > 0
     assert stored.score() == pytest.approx(trial.value)
     assert trial.user_attrs[PROGRESS_ATTR]["steps"] == 1280 and trial.user_attrs[PROGRESS_ATTR]["fps"] > 0
     main([*command, "--report", "with_folders.json"])
-    # a trial without a stored result (an older worker's) or a lost storage: the run folders are read
-    older = _grid(tmp_path, ["1"], [0], 1280, study_name="older")
-    folders_only = report(older, tmp_path / "folders_only.json")
-    # a worker stores what its storage lacks from the run folders (once)
-    assert store_results(older, older.open()) == [("1", 0)] and store_results(older, older.open()) == []
-    # a run folder is the run: a meta-test written again counts, and the next worker stores it
-    folder = tmp_path / "logs" / "ablations" / f"heads_{ENV_ID}" / "1" / "trmrl" / f"{ENV_ID}_0"
-    original = (folder / "meta_test.json").read_text()
+    # a run folder is the run: a meta-test written again counts
+    folder = grid.run_folder("1", 0)
+    original = folder.meta_test_path.read_text()
     meta_test = json.loads(original)
     meta_test["returns_per_episode"] = [value + 1.0 for value in meta_test["returns_per_episode"]]
-    (folder / "meta_test.json").write_text(json.dumps(meta_test))
-    grid = _grid(tmp_path, ["1"], [0], 1280)
+    folder.meta_test_path.write_text(json.dumps(meta_test))
     assert point_results(grid, grid.load())["1", 0].score() == pytest.approx(trial.value + 1.0)
-    assert store_results(grid, grid.open()) == [("1", 0)] and store_results(grid, grid.open()) == []
-    (folder / "meta_test.json").write_text("{")  # a damaged folder: the stored result stands in, with a warning
-    assert point_results(grid, grid.load())["1", 0].score() == pytest.approx(trial.value + 1.0)
+    folder.meta_test_path.write_text("{")  # a damaged folder: the stored result stands in, with a warning
+    assert point_results(grid, grid.load())["1", 0].score() == pytest.approx(trial.value)
     assert "holds no readable result" in capsys.readouterr().out
-    (folder / "meta_test.json").write_text(original)
-    assert store_results(grid, grid.open()) == [("1", 0)]
+    folder.meta_test_path.write_text(original)
     (tmp_path / "logs").rename(tmp_path / "elsewhere")
     main([*command, "--report", "alone.json"])
     with_folders, storage_only = (json.loads((tmp_path / f"{name}.json").read_text()) for name in ("with_folders", "alone"))
-    assert storage_only["variants"] == with_folders["variants"] == folders_only["variants"]
-    assert storage_only["variants"][0]["seeds"] == [0]
+    assert storage_only["variants"] == with_folders["variants"]
     capsys.readouterr()
     main([*command, "--status"])
     row = capsys.readouterr().out.splitlines()[1].split()
     assert row[:5] == ["1", "0", "complete", "1.28k", "/"] and float(row[-1]) == pytest.approx(trial.value, rel=1e-3)
     # a damaged stored result stops no report: it is named, and so is the complete point it leaves out
-    grid.open().set_user_attr(result_key("1", 0), {"steps": [1], "values": [1.0], "meta_test": {}})
-    with pytest.raises(SystemExit, match=r"No point of the study .* has a readable result: nothing to report"):
-        main([*command, "--report", "damaged.json"])  # its only point: no empty report
+    damaged = _grid(tmp_path, ["1"], [0], 1280, study_name="damaged")
+    damaged.open().add_trial(
+        optuna.trial.create_trial(
+            params={"variant": "1", "seed": 0},
+            distributions=trial.distributions,
+            value=1.0,
+            user_attrs={RESULT_ATTR: {"steps": [1], "values": [1.0], "meta_test": {}}},
+        )
+    )
+    with pytest.raises(SystemExit, match=r"No point of the study 'damaged' .* has a readable result: nothing to report"):
+        main([*command, "--study-name", "damaged", "--report", "damaged.json"])
     out = capsys.readouterr().out
     assert "the stored result of 1, seed 0 cannot be read" in out
     assert "1, seed 0 is complete but its result is neither stored nor here: not reported" in out
 
 
-def test_points_whose_retries_are_used_up_are_queued_again(tmp_path, capsys):
+def _fail_every_point(monkeypatch):
+    def disk_full(self, trial):
+        trial.suggest_categorical("variant", self.grid.labels), trial.suggest_categorical("seed", self.grid.seeds)
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(runner.PointObjective, "_run", disk_full)
+
+
+def test_a_worker_whose_points_all_fail_exits_non_zero_with_the_reason(tmp_path, monkeypatch):
+    """A full disk, say: each retry backs off, and the batch script sees a failure, not 'this call ran 4'."""
+    _fail_every_point(monkeypatch)
+    sleeps: list[float] = []
+    monkeypatch.setattr(runner.time, "sleep", sleeps.append)
+    command = ["ablate", "heads", ENV_ID, "--values", "1", "--seeds", "0", "--budget", "1280"]
+    command += ["--storage", str(tmp_path / "s.log"), "--log-folder", str(tmp_path / "logs"), "--heartbeat-interval", "5"]
+    with pytest.raises(SystemExit, match=r"all 4 points this call ran failed; the last: OSError: \[Errno 28\] No space"):
+        main(command)
+    assert sleeps == [1.0, 2.0, 4.0, 5.0], "1, 2, 4 s, then at most one heartbeat interval"
+
+
+def test_points_whose_retries_are_used_up_are_queued_again(tmp_path, monkeypatch, capsys):
     grid = _grid(tmp_path, ["1", "2"], [0], 1280)
-    study = grid.open()
-    distributions = {"variant": CategoricalDistribution(["1", "2"]), "seed": CategoricalDistribution([0])}
-    for _ in range(4):  # a first run and its three retries, each killed
-        study.add_trial(
-            create_trial(
-                state=TrialState.FAIL,
-                params={"variant": "1", "seed": 0},
-                distributions=distributions,
-                user_attrs={"run_folder": str(grid.run_folder("1", 0))},
-            )
-        )
+    _fail_every_point(monkeypatch)
+    with pytest.raises(PointsFailedError):  # a first run and its three retries: the grid's first point
+        run_points(grid, max_points=4, sleep=lambda seconds: None)
+    monkeypatch.undo()
     print_status(grid)
     out = capsys.readouterr().out
     assert "1 point failed with retries used up: a call with --retry-failed queues them again" in out
-    assert requeue_failed(grid, study) == [("1", 0)]
-    assert requeue_failed(grid, study) == [], "a queued point is not queued twice"
-    assert [row["state"] for row in point_status(grid)] == ["queued", "untried"]
+    states = {row["variant"]: row["state"] for row in point_status(grid)}
+    assert sorted(states.values()) == ["failed", "untried"]
+    (failed,) = [label for label, state in states.items() if state == "failed"]
+    assert requeue_failed(grid, grid.open()) == [(failed, 0)]
+    assert requeue_failed(grid, grid.open()) == [], "a queued point is not queued twice"
+    assert sorted(row["state"] for row in point_status(grid)) == ["queued", "untried"]
     assert run_points(grid) == 2  # the queued point, then the untried one: each once
     assert [row["state"] for row in point_status(grid)] == ["complete", "complete"]
     complete = [trial.params for trial in grid.open().trials if trial.state == TrialState.COMPLETE]
     assert sorted(params["variant"] for params in complete) == ["1", "2"]
     assert run_points(grid, retry_failed=True) == 0, "a finished point is not queued again"
-    # a point whose trial failed after its result was stored is finished, not failed
-    other = _grid(tmp_path, ["1"], [0], 1280, study_name="other")
-    other.open().add_trial(
-        create_trial(state=TrialState.FAIL, params={"variant": "1", "seed": 0}, distributions=distributions)
-    )
-    assert store_results(other, other.open()) == [("1", 0)]
-    assert [row["state"] for row in point_status(other)] == ["complete"]
-    assert requeue_failed(other, other.open()) == []
     capsys.readouterr()
     with pytest.raises(SystemExit, match="2"):  # argparse's usage error
         main(["ablate", "heads", ENV_ID, "--storage", str(tmp_path / "s.log"), "--retry-failed", "--status"])
     assert "--retry-failed goes with a call that trains, not with --report or --status" in capsys.readouterr().err
+
+
+def test_an_interrupted_point_is_queued_again(tmp_path, monkeypatch):
+    grid = _grid(tmp_path, ["1"], [0], 1280)
+
+    def interrupted(self, trial):
+        trial.suggest_categorical("variant", self.grid.labels), trial.suggest_categorical("seed", self.grid.seeds)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner.PointObjective, "_run", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_points(grid)
+    assert [trial.state for trial in grid.open().trials] == [TrialState.FAIL, TrialState.WAITING]
+    assert [row["state"] for row in point_status(grid)] == ["queued"]
+
+
+def test_a_killed_workers_point_resumes_from_its_checkpoint(tmp_path):
+    """``kill -9`` mid-point: the next worker fails its trial (its worker lock is free) and resumes the run."""
+    worker = subprocess.Popen(
+        _ablate(tmp_path, "--values", "2", "--seeds", "0", "--budget", "6400"),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    grid = _grid(tmp_path, ["2"], [0], 6400)
+    deadline = time.monotonic() + 120
+    while not grid.run_folder("2", 0).checkpoints() and time.monotonic() < deadline and worker.poll() is None:
+        time.sleep(0.05)
+    os.kill(worker.pid, signal.SIGKILL)
+    worker.wait()
+    folder = grid.run_folder("2", 0)
+    assert folder.checkpoints()
+    (row,) = point_status(grid)
+    assert row["state"] == "running, worker dead" and 0 < row["steps"] < 6400 and row["meta_test"] is None
+    assert run_points(grid) == 1, "no grace period to wait for: the dead worker's lock is free"
+    assert list(folder.path.glob("progress_before_*.csv")), "the retry resumed from the checkpoint, not from step 0"
+    study = grid.open()
+    assert [t.state.name for t in study.trials] == ["FAIL", "COMPLETE"]
+    assert study.trials[1].user_attrs["run_folder"] == str(folder.path)
+
+
+def test_a_suspended_worker_keeps_its_point_and_finishes_it(tmp_path):
+    """SIGSTOP a worker mid-point, start a second: the second trains nothing; the first, resumed, finishes (exit 0)."""
+    first = subprocess.Popen(
+        _ablate(tmp_path, "--values", "2", "--seeds", "0", "--budget", "3200", "--heartbeat-interval", "1"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    grid = _grid(tmp_path, ["2"], [0], 3200, heartbeat_interval=1)
+    deadline = time.monotonic() + 120
+    while not grid.run_folder("2", 0).checkpoints() and time.monotonic() < deadline and first.poll() is None:
+        time.sleep(0.05)
+    os.kill(first.pid, signal.SIGSTOP)
+    try:
+        time.sleep(3)  # longer than any grace period of the 1 s interval
+        second = subprocess.run(
+            _ablate(tmp_path, "--values", "2", "--seeds", "0", "--budget", "3200", "--heartbeat-interval", "1"),
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert second.returncode == 0, second.stdout + second.stderr
+        assert "0 of 1 points complete, 1 running elsewhere; this call ran 0" in second.stdout
+        (row,) = point_status(grid)
+        assert row["state"] == "running"
+    finally:
+        os.kill(first.pid, signal.SIGCONT)
+    out, _ = first.communicate(timeout=120)
+    assert first.returncode == 0, out
+    assert [t.state.name for t in grid.open().trials] == ["COMPLETE"]
+    assert not list(grid.run_folder("2", 0).path.glob("progress_before_*.csv")), "trained once, never resumed"
+
+
+def test_a_journal_cut_by_a_kill_in_an_append_stops_no_worker(tmp_path):
+    """``truncate -s -7`` of the journal (a worker killed while appending): the next workers and the report go on."""
+    grid = ["--values", "1,2", "--seeds", "0", "--budget", "640"]
+    assert subprocess.run(_ablate(tmp_path, *grid, "--max-points", "1"), capture_output=True).returncode == 0
+    journal = tmp_path / "s.log"
+    with open(journal, "r+b") as file:
+        file.truncate(journal.stat().st_size - 7)
+    for options in ([], ["--status"], ["--report", str(tmp_path / "r.json")]):
+        done = subprocess.run(_ablate(tmp_path, *grid, *options), capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+    assert (tmp_path / "s.log.damaged").read_bytes().count(b"\n") == 1, "the cut-off line, set aside once"
+    assert [v["seeds"] for v in json.loads((tmp_path / "r.json").read_text())["variants"]] == [[0], [0]]
+
+
+def _until(worker: subprocess.Popen[str], *texts: str) -> None:
+    """Read the worker's output until its lines have shown each text, in order."""
+    assert worker.stdout is not None
+    wanted = list(texts)
+    for line in worker.stdout:
+        if wanted and wanted[0] in line:
+            wanted.pop(0)
+        if not wanted:
+            return
+    raise AssertionError(f"the worker ended before printing {wanted!r}")
+
+
+def test_a_journal_carried_to_a_fresh_machine_goes_on_with_its_grid(tmp_path):
+    """A committed journal on a clean clone: no run folders, one point finished, one running when its machine went."""
+    options = ["--values", "1,2", "--seeds", "0", "--budget", "6400"]
+    worker = subprocess.Popen(_ablate(tmp_path, *options), stdout=subprocess.PIPE, text=True)
+    _until(worker, "held-out meta-test", "training from step 0")  # the first point finished, the second started
+    os.kill(worker.pid, signal.SIGKILL)
+    worker.wait()
+    fresh = tmp_path / "clone"
+    fresh.mkdir()
+    shutil.copy(tmp_path / "s.log", fresh / "s.log")
+    carried = AblationStudy(
+        "heads", ENV_ID, study_variants("heads", ["1", "2"]), [0], 6400, str(fresh / "s.log"), fresh / "logs", 640
+    )
+    assert sorted(row["state"] for row in point_status(carried)) == ["complete", "running, worker dead"]
+    assert run_points(carried) == 1, "the dead machine's point is retried; the finished one is not trained again"
+    result = report(carried, fresh / "r.json")
+    assert [variant["seeds"] for variant in result["variants"]] == [[0], [0]]
+    assert len(list((fresh / "logs" / "trmrl").iterdir())) == 1
 
 
 def test_machines_with_their_own_run_folders_share_a_grid_on_postgresql(tmp_path, postgres):
@@ -393,118 +468,122 @@ def test_machines_with_their_own_run_folders_share_a_grid_on_postgresql(tmp_path
     # a queued retry of a point finished elsewhere takes its stored result instead of training it again
     grids[2].open().enqueue_trial({"variant": "1", "seed": 0})
     assert run_points(grids[2]) == 1
-    assert not machines[2].exists(), "the report and the retry need no run folder"
+    assert not (machines[2] / "trmrl").exists(), "the report and the retry need no run folder"
 
 
-def test_the_status_shows_a_point_running_on_another_machine(tmp_path, capsys):
-    grid = _grid(tmp_path, ["1"], [0], 1280)
-    distributions = {"variant": CategoricalDistribution(["1"]), "seed": CategoricalDistribution([0])}
-    grid.open().add_trial(
-        create_trial(
-            state=TrialState.RUNNING,
-            params={"variant": "1", "seed": 0},
-            distributions=distributions,
-            user_attrs={"host": "elsewhere", "pid": 1, PROGRESS_ATTR: {"steps": 640, "fps": 123.0}},
-        )
+def test_a_database_away_longer_than_the_grace_period_costs_no_point(tmp_path, postgres_cluster):
+    """PostgreSQL stopped for 4 s under a worker with 1 s heartbeats: it goes on, and nothing is trained twice."""
+    postgres = postgres_cluster.url
+    worker = subprocess.Popen(
+        _ablate(
+            tmp_path, "--values", "2", "--seeds", "0", "--budget", "6400", "--heartbeat-interval", "1", "--storage", postgres
+        ),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
     )
-    (row,) = point_status(grid)
-    assert (row["state"], row["steps"], row["fps"], row["worker"]) == ("running", 640, 123.0, "elsewhere:1")
-    print_status(grid)
-    assert "h for the" not in capsys.readouterr().out.splitlines()[-1], "one worker: the plain estimate"
-    # a second trial of the point (two workers queued it at one moment) leaves it to the older one
-    grid.open().enqueue_trial({"variant": "1", "seed": 0})
-    assert run_points(grid, max_points=1) == 1
-    assert [trial.state for trial in grid.open().trials] == [TrialState.RUNNING, TrialState.PRUNED]
-    assert not grid.run_folder("1", 0).exists()
+    grid = _grid(tmp_path, ["2"], [0], 6400, heartbeat_interval=1, storage=postgres)
+    deadline = time.monotonic() + 120
+    while not grid.run_folder("2", 0).checkpoints() and time.monotonic() < deadline and worker.poll() is None:
+        time.sleep(0.05)
+    postgres_cluster.stop()
+    time.sleep(4)
+    postgres_cluster.start()
+    second = subprocess.run(
+        _ablate(
+            tmp_path, "--values", "2", "--seeds", "0", "--budget", "6400", "--heartbeat-interval", "1", "--storage", postgres
+        ),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    out, _ = worker.communicate(timeout=300)
+    assert second.returncode == 0 and worker.returncode == 0, out + second.stdout + second.stderr
+    states = [t.state for t in grid.open().trials]
+    assert TrialState.COMPLETE in states
+    assert len(list(grid.run_folder("2", 0).path.glob("progress_before_*.csv"))) <= 1, "never retrained from step 0"
 
 
-def test_a_journal_carried_to_a_fresh_machine_goes_on_with_its_grid(tmp_path):
-    """A committed journal on a clean clone: no run folders, one point finished, one running when its machine went."""
-    grid = _grid(tmp_path, ["1", "2"], [0], 1280, heartbeat_interval=1)
-    study = grid.open()
-    study.enqueue_trial({"variant": "1", "seed": 0})
-    assert run_points(grid, max_points=1) == 1
-    distributions = {"variant": CategoricalDistribution(["1", "2"]), "seed": CategoricalDistribution([0])}
-    params = {"variant": "2", "seed": 0}
-    study.add_trial(create_trial(state=TrialState.RUNNING, params=params, distributions=distributions))
-    fresh = tmp_path / "clone"
-    fresh.mkdir()
-    shutil.copy(tmp_path / "s.log", fresh / "s.log")
-    time.sleep(2.5)  # past the dead machine's grace period
-    carried = AblationStudy("heads", ENV_ID, grid.variants, [0], 1280, str(fresh / "s.log"), fresh / "logs", 640, 1)
-    assert [row["state"] for row in point_status(carried)] == ["complete", "running, worker dead"]  # its heartbeat
-    assert run_points(carried) == 1, "the dead machine's point is retried; the finished one is not trained again"
-    result = report(carried, fresh / "r.json")
-    assert [variant["seeds"] for variant in result["variants"]] == [[0], [0]]
-    assert not (fresh / "logs" / f"heads_{ENV_ID}" / "1").exists()
+def test_a_worker_whose_trial_was_failed_while_it_was_away_stops_cleanly(tmp_path, monkeypatch, capsys):
+    """A database out of reach past the grace period: another machine fails the trial; this worker must not crash."""
+    grid = _grid(tmp_path, ["1"], [0], 1280)
+    run = runner.PointObjective._run
 
+    def away(self, trial):
+        value = run(self, trial)
+        other = grid.open()  # meanwhile, another worker found it stale and failed it
+        with contextlib.suppress(RuntimeError):  # the grid sampler stops the study once its grid is spent
+            other.tell(trial.number, state=TrialState.FAIL)
+        return value
 
-def _foreign_running_trial(study, label, seed):
-    """A point that another machine runs: a RUNNING trial this process did not start (it beats only if told to)."""
-    distributions = {"variant": CategoricalDistribution([label]), "seed": CategoricalDistribution([seed])}
-    params = {"variant": label, "seed": seed}
-    study.add_trial(create_trial(state=TrialState.RUNNING, params=params, distributions=distributions))
-    return study.trials[-1]
-
-
-def test_a_waiting_worker_takes_over_a_point_whose_worker_dies(tmp_path, capsys):
-    grid = _grid(tmp_path, ["1"], [0], 1280, heartbeat_interval=1)
-    _foreign_running_trial(grid.open(), "1", 0)
-    assert run_points(grid) == 0, "without --wait a worker leaves the running point to its worker"
-    assert "1 running on other workers; this call ran 0" in capsys.readouterr().out
-    assert run_points(grid, wait=True) == 1, "its worker never beats: stale after 2 s, then run here"
-    assert "waiting while 1 points run on other workers" in capsys.readouterr().out
+    monkeypatch.setattr(runner.PointObjective, "_run", away)
+    run_points(grid, max_points=1)
+    assert "was failed as stale while this worker was away" in capsys.readouterr().out
+    monkeypatch.undo()
+    capsys.readouterr()
+    assert run_points(grid) == 0, "nothing is queued: the trial was failed outside Optuna's retry"
+    assert run_points(grid, retry_failed=True) == 1, "its retry finds the finished run folder"
     assert [row["state"] for row in point_status(grid)] == ["complete"]
+    assert "1 of 1 points complete" in capsys.readouterr().out, "the worker's summary counts as --status does"
 
 
-def test_a_waiting_worker_stops_when_the_other_workers_point_is_done(tmp_path):
-    grid = _grid(tmp_path, ["1"], [0], 1280, heartbeat_interval=1)
-    study = grid.open()
-    trial = _foreign_running_trial(study, "1", 0)
-
-    def other_worker():  # beats well inside the grace period, then finishes the point
-        for _ in range(15):
-            study._storage.record_heartbeat(trial._trial_id)
-            time.sleep(0.2)
-        study.tell(trial.number, 1.0)
-
-    thread = threading.Thread(target=other_worker)
-    thread.start()
+def test_a_waiting_worker_takes_over_a_point_whose_worker_dies(tmp_path, monkeypatch, capsys):
+    worker = subprocess.Popen(
+        _ablate(tmp_path, "--values", "1", "--seeds", "0", "--budget", "64000"), stdout=subprocess.PIPE, text=True
+    )
+    _until(worker, "training from step 0")
+    grid = _grid(tmp_path, ["1"], [0], 64000, heartbeat_interval=1)
     try:
-        assert run_points(grid, wait=True) == 0
-        assert [t.state for t in grid.open().trials] == [TrialState.COMPLETE], "it returned once the point was done"
+        assert run_points(grid) == 0, "without --wait a worker leaves the running point to its worker"
+        assert "1 running elsewhere; this call ran 0" in capsys.readouterr().out
+        taken: list[int] = []
+
+        def take(self, trial):  # the point itself is too long for a test: its take-over is what counts
+            trial.suggest_categorical("variant", self.grid.labels), trial.suggest_categorical("seed", self.grid.seeds)
+            taken.append(trial.number)
+            return 0.0
+
+        monkeypatch.setattr(runner.PointObjective, "_run", take)
+        looks: list[float] = []
+
+        def sleep(seconds: float) -> None:
+            looks.append(seconds)
+            assert len(looks) < 50, "the dead worker's point was never taken over"
+            if len(looks) == 2:  # its worker dies while this one waits
+                os.kill(worker.pid, signal.SIGKILL)
+                worker.wait()
+
+        assert run_points(grid, wait=True, sleep=sleep) == 1
     finally:
-        thread.join()
-    with pytest.raises(SystemExit, match="2"):
-        main(["ablate", "heads", ENV_ID, "--storage", str(tmp_path / "s.log"), "--wait", "--report", "r.json"])
+        worker.kill()
+        worker.wait()
+    assert "waiting while 1 points run elsewhere" in capsys.readouterr().out and taken == [1]
+    assert looks[:2] == [1, 1], "it looks every heartbeat interval"
 
 
-def test_a_point_only_pruned_is_untried_and_a_trial_of_no_point_is_pruned(tmp_path):
-    grid = _grid(tmp_path, ["1"], [0], 1280)
-    study = grid.open()
-    distributions = {"variant": CategoricalDistribution(["1"]), "seed": CategoricalDistribution([0])}
-    params = {"variant": "1", "seed": 0}
-    study.add_trial(create_trial(state=TrialState.PRUNED, params=params, distributions=distributions))
-    assert [row["state"] for row in point_status(grid)] == ["untried"]
-    # a trial Optuna made because another worker took the queued one: it belongs to no point
-    study.optimize(lambda trial: runner._train_point(grid, trial, "cpu"), n_trials=1)
-    assert study.trials[-1].state == TrialState.PRUNED and not study.trials[-1].params
-    assert run_points(grid) == 1 and [row["state"] for row in point_status(grid)] == ["complete"]
-
-
-def test_an_interrupted_point_is_queued_again(tmp_path, monkeypatch):
-    grid = _grid(tmp_path, ["1"], [0], 1280)
-
-    def interrupted(grid, trial, device):
-        trial.suggest_categorical("variant", grid.labels), trial.suggest_categorical("seed", grid.seeds)
-        record_worker(trial)
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(runner, "_train_point", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        run_points(grid)
-    assert [trial.state for trial in grid.open().trials] == [TrialState.FAIL, TrialState.WAITING]
-    assert [row["state"] for row in point_status(grid)] == ["queued"]
+def test_a_committed_journal_of_the_former_layout_migrates(tmp_path):
+    """A journal whose study kept results as ``result <variant> seed <seed>``: one complete trial per point."""
+    committed = optuna.load_study(
+        study_name=optuna.get_all_study_summaries(make_storage(JOURNAL))[0].study_name, storage=make_storage(JOURNAL)
+    )
+    result = {**committed.trials[0].user_attrs[RESULT_ATTR], "same_run_as": None}  # a real point's, as it was stored
+    old = tmp_path / "old.log"
+    study = optuna.create_study(study_name="g", storage=make_storage(old), direction="maximize")
+    grid = {"study": "heads", "env_id": ENV_ID, "budget": 1280, "labels": ["1", "2"], "seeds": [0, 1]}
+    study.set_user_attr("grid", grid)
+    for label, seed in (("1", 0), ("2", 1)):
+        study.set_user_attr(f"result {label} seed {seed}", result)
+    assert migrate_journal(old, tmp_path / "new.log") == ["g"]
+    with pytest.raises(FileExistsError):
+        migrate_journal(old, tmp_path / "new.log")
+    migrated = optuna.load_study(study_name="g", storage=make_storage(tmp_path / "new.log"))
+    assert migrated.user_attrs == {"grid": grid}
+    assert [(t.state, t.params) for t in migrated.trials] == [
+        (TrialState.COMPLETE, {"variant": "1", "seed": 0}),
+        (TrialState.COMPLETE, {"variant": "2", "seed": 1}),
+    ]
+    assert PointResult.from_dict(migrated.trials[0].user_attrs[RESULT_ATTR]).steps == result["steps"]
+    assert migrated.trials[1].value == pytest.approx(PointResult.from_dict(result).score())
 
 
 COMMITTED = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "ablations"
@@ -555,41 +634,3 @@ def test_a_committed_reports_statistics_follow_from_its_per_seed_values(committe
     for key in ("claim", "comparisons", "trend"):
         assert rebuilt[key] == expected[key], key
     assert [v["summary"] for v in rebuilt["variants"]] == [v["summary"] for v in expected["variants"]]
-
-
-def test_a_worker_whose_points_all_fail_exits_non_zero_with_the_reason(tmp_path, monkeypatch):
-    """A full disk, say: each retry backs off, and the batch script sees a failure, not 'this call ran 4'."""
-
-    def disk_full(grid, trial, device):
-        raise OSError(28, "No space left on device")
-
-    monkeypatch.setattr(runner, "_train_point", disk_full)
-    sleeps: list[float] = []
-    monkeypatch.setattr(runner.time, "sleep", sleeps.append)
-    command = ["ablate", "heads", ENV_ID, "--values", "1", "--seeds", "0", "--budget", "1280"]
-    command += ["--storage", str(tmp_path / "s.log"), "--log-folder", str(tmp_path / "logs"), "--heartbeat-interval", "5"]
-    with pytest.raises(SystemExit, match=r"all 4 points this call ran failed; the last: OSError: \[Errno 28\] No space"):
-        main(command)
-    assert sleeps == [1.0, 2.0, 4.0, 5.0], "1, 2, 4 s, then at most one heartbeat interval"
-
-
-def test_a_worker_whose_trial_was_failed_while_it_was_away_stops_cleanly(tmp_path, monkeypatch, capsys):
-    """SIGSTOP past the grace period: another worker fails the trial as stale; the resumed worker must not crash."""
-    grid = _grid(tmp_path, ["1"], [0], 1280, heartbeat_interval=1)
-    train_point = runner._train_point
-
-    def away(grid_, trial, device):
-        value = train_point(grid_, trial, device)
-        other = grid_.open()  # meanwhile, another worker found it stale and failed it
-        frozen = next(t for t in other.get_trials(deepcopy=False) if t.number == trial.number)
-        other.tell(frozen.number, state=TrialState.FAIL)
-        return value
-
-    monkeypatch.setattr(runner, "_train_point", away)
-    run_points(grid, max_points=1)
-    assert "was failed as stale while this worker was away" in capsys.readouterr().out
-    monkeypatch.undo()
-    capsys.readouterr()
-    assert run_points(grid) == 0, "nothing is trained again: its run folder holds the finished point"
-    assert [row["state"] for row in point_status(grid)] == ["complete"]
-    assert "1 of 1 points complete" in capsys.readouterr().out, "the worker's summary counts as --status does"

@@ -1,4 +1,4 @@
-"""Fault-tolerant studies: storages, heartbeats, a killed worker's trial re-run, trials turned into runs."""
+"""Fault-tolerant studies: storages, worker liveness, a killed worker's trial re-run, trials turned into runs."""
 
 from __future__ import annotations
 
@@ -19,25 +19,27 @@ from optuna.storages import JournalStorage, RDBStorage  # noqa: E402
 from optuna.trial import TrialState  # noqa: E402
 
 from sb3_trmrl.cli import main  # noqa: E402
-from sb3_trmrl.studies import HeartbeatJournalStorage, load_trial, make_storage, rdb_url  # noqa: E402
+from sb3_trmrl.studies import load_trial, make_storage, rdb_url, worker_alive  # noqa: E402
 
 ENV_ID = "TrMRL-PointGoal-v0"
 WORKER = """
 import sys, time, optuna
-from sb3_trmrl.studies import make_storage, record_worker
+from sb3_trmrl.studies import WorkerLock, fail_dead_trials, make_storage, record_worker
 study = optuna.create_study(study_name="s", storage=make_storage(sys.argv[1], heartbeat_interval=1), load_if_exists=True)
-def objective(trial):
-    x = trial.suggest_float("x", 0, 1)
-    record_worker(trial)
-    print("running", flush=True)
-    time.sleep(float(sys.argv[2]))
-    return x
-study.optimize(objective, n_trials=1)
+with WorkerLock(sys.argv[3]) as worker:
+    def objective(trial):
+        x = trial.suggest_float("x", 0, 1)
+        record_worker(trial, None, worker)
+        print("running", flush=True)
+        time.sleep(float(sys.argv[2]))
+        return x
+    fail_dead_trials(study)
+    study.optimize(objective, n_trials=1)
 """
 
 
 def test_storage_kinds(tmp_path):
-    assert isinstance(make_storage(tmp_path / "a" / "study.log"), HeartbeatJournalStorage)
+    assert isinstance(make_storage(tmp_path / "a" / "study.log"), JournalStorage)
     assert isinstance(make_storage(f"sqlite:///{tmp_path / 'study.db'}"), RDBStorage)
     assert isinstance(make_storage(tmp_path / "study.log"), JournalStorage)
     with pytest.raises(ValueError, match=r"Unknown storage 'study\.db': use a journal file path ending in '\.log'"):
@@ -48,21 +50,22 @@ def test_storage_kinds(tmp_path):
     assert rdb_url("postgresql://user:pass@host/db") == "postgresql+psycopg://user:pass@host/db"
 
 
-def _kill_a_worker_mid_trial(storage: str) -> int:
-    worker = subprocess.Popen([sys.executable, "-c", WORKER, storage, "600"], stdout=subprocess.PIPE, text=True)
+def _start_worker(storage: str, workers: Path, seconds: float) -> subprocess.Popen[str]:
+    worker = subprocess.Popen(
+        [sys.executable, "-c", WORKER, storage, str(seconds), str(workers)], stdout=subprocess.PIPE, text=True
+    )
     assert worker.stdout is not None and worker.stdout.readline().strip() == "running"
+    return worker
+
+
+def _check_retry(storage: str, workers: Path) -> None:
+    worker = _start_worker(storage, workers, 600)
     os.kill(worker.pid, signal.SIGKILL)
     worker.wait()
-    return worker.pid
-
-
-def _check_retry(storage: str) -> None:
-    pid = _kill_a_worker_mid_trial(storage)
     (trial,) = optuna.load_study(study_name="s", storage=make_storage(storage)).trials
-    assert trial.state == TrialState.RUNNING and trial.user_attrs["pid"] == pid
-    assert trial.user_attrs["host"] == socket.gethostname()
-    time.sleep(2.5)  # past the grace period (twice the 1 s interval)
-    subprocess.run([sys.executable, "-c", WORKER, storage, "0"], check=True, capture_output=True)
+    assert trial.state == TrialState.RUNNING and trial.user_attrs["pid"] == worker.pid
+    assert trial.user_attrs["host"] == socket.gethostname() and worker_alive(trial) is False
+    subprocess.run([sys.executable, "-c", WORKER, storage, "0", str(workers)], check=True, capture_output=True)
     trials = optuna.load_study(study_name="s", storage=make_storage(storage)).trials
     assert [t.state for t in trials] == [TrialState.FAIL, TrialState.COMPLETE]
     assert trials[1].params == trials[0].params  # the killed trial, re-run
@@ -70,15 +73,15 @@ def _check_retry(storage: str) -> None:
 
 
 def test_a_killed_workers_trial_is_rerun_journal(tmp_path):
-    _check_retry(str(tmp_path / "study.log"))
+    _check_retry(str(tmp_path / "study.log"), tmp_path / "workers")
 
 
 def test_a_killed_workers_trial_is_rerun_sqlite(tmp_path):
-    _check_retry(f"sqlite:///{tmp_path / 'study.db'}")
+    _check_retry(f"sqlite:///{tmp_path / 'study.db'}", tmp_path / "workers")
 
 
-def test_a_killed_workers_trial_is_rerun_postgresql(postgres):
-    _check_retry(postgres)  # the README's plain postgresql:// URL, with the zoo extra's driver
+def test_a_killed_workers_trial_is_rerun_postgresql(postgres, tmp_path):
+    _check_retry(postgres, tmp_path / "workers")  # the README's plain postgresql:// URL, with the zoo extra's driver
     # the same plain URL in Optuna's own API (and so optuna-dashboard): SQLAlchemy's default driver is psycopg 3
     summaries = optuna.get_all_study_summaries(storage=postgres)
     assert summaries and optuna.load_study(study_name=summaries[0].study_name, storage=postgres).trials
@@ -138,17 +141,19 @@ def test_zoo_trial_id_reads_a_trmrl_study(tmp_path):
     assert entries["batch_size"] == 40 and "d_model" in str(entries["policy_kwargs"])
 
 
-def test_a_retried_trial_counts_from_its_own_start_until_it_beats(tmp_path):
-    """Optuna's retry copies the dead trial's system attributes, its last heartbeat among them."""
-    storage = HeartbeatJournalStorage(tmp_path / "s.log", heartbeat_interval=1, grace_period=2)
-    study = optuna.create_study(storage=storage)
-    old_beat = time.time() - 100
-    study.add_trial(optuna.trial.create_trial(state=TrialState.RUNNING, system_attrs={"heartbeat": old_beat}))
-    assert storage._get_stale_trial_ids(study._study_id) == []
-    storage.record_heartbeat(study.trials[0]._trial_id)
-    assert storage._get_stale_trial_ids(study._study_id) == []
-    time.sleep(2.5)  # no beat for longer than the grace period
-    assert storage._get_stale_trial_ids(study._study_id) == [study.trials[0]._trial_id]
+def test_a_suspended_worker_is_alive_and_a_killed_one_dead(tmp_path):
+    """SIGSTOP keeps the worker's lock: no other worker takes its trial, however long it is away."""
+    storage = str(tmp_path / "study.log")
+    worker = _start_worker(storage, tmp_path / "workers", 600)
+    os.kill(worker.pid, signal.SIGSTOP)
+    time.sleep(1.0)
+    (trial,) = optuna.load_study(study_name="s", storage=make_storage(storage)).trials
+    assert worker_alive(trial) is True
+    os.kill(worker.pid, signal.SIGKILL)
+    worker.wait()
+    assert worker_alive(trial) is False
+    unrecorded = optuna.trial.create_trial(state=TrialState.RUNNING)
+    assert worker_alive(unrecorded) is None, "a trial that records no worker lock: this machine cannot tell"
 
 
 def _journal_with_trials(path: Path, n_trials: int) -> None:

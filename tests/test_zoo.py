@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -162,8 +161,14 @@ def test_optimize_reruns_a_dead_workers_trial_within_max_total_trials(tmp_path):
          "output_weights_scale": 1.0, "batch_size": 80, "learning_rate": 3e-4, "ent_coef": 1e-8, "n_epochs": 5,
          "clip_range": 0.2, "gamma": 0.95, "gae_lambda": 0.9, "max_grad_norm": 0.5}
     )  # fmt: skip
-    study.ask()  # a worker took the trial and was killed: it stays RUNNING, with no heartbeat
-    time.sleep(2.5)  # past the grace period of --heartbeat-interval 1
+    killed = (  # a worker took the trial and was killed: it stays RUNNING, its worker lock free
+        "import optuna, os, signal, sys; from sb3_trmrl.studies import WorkerLock, make_storage, record_worker\n"
+        "study = optuna.load_study(study_name='trmrl', storage=make_storage(sys.argv[1]))\n"
+        "with WorkerLock(sys.argv[1] + '.workers') as worker:\n"
+        "    record_worker(study.ask(), None, worker)\n"
+        "    os.kill(os.getpid(), signal.SIGKILL)\n"
+    )
+    subprocess.run([sys.executable, "-c", killed, str(tmp_path / "study.log")], check=False)
     conf = str(ROOT / "zoo_configs" / "ppo.yml")
     _run(
         "-m", "sb3_trmrl", "optimize", "--algo", "ppo", "--env", ENV_ID, "--conf-file", conf, "-n", "160",

@@ -12,11 +12,12 @@ from typing import Any
 import optuna
 from optuna.trial import FrozenTrial
 
-from sb3_trmrl.run_folders import read_run_config
-from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, make_storage, storage_file_missing
+from sb3_trmrl.points import Point
+from sb3_trmrl.run_folders import RunFolder
+from sb3_trmrl.studies import DEFAULT_HEARTBEAT_INTERVAL, make_storage, storage_file_missing, workers_folder
 from sb3_trmrl.utils import check_choice, check_env_steps, check_seed
 
-__all__ = ["STUDIES", "AblationStudy", "Variant", "check_run_folders", "point_trials", "study_variants"]
+__all__ = ["STUDIES", "AblationStudy", "Variant", "point_trials", "study_variants"]
 
 #: study -> (the paper's values, what they set)
 STUDIES: dict[str, tuple[tuple[str, ...], str]] = {
@@ -132,13 +133,14 @@ class AblationStudy:
     :param seeds: the seeds of every variant
     :param budget: env steps per run
     :param storage: the study storage (a ``.log`` journal file, ``postgresql://…``, ``sqlite:///…``)
-    :param log_folder: the root of the run folders: ``<log_folder>/<study>_<env_id>/<variant>/trmrl/<env_id>_<seed>``
+    :param log_folder: the root of the points' run folders, ``<log_folder>/trmrl/<env_id>_<seed>_<digest>``
+        (:class:`~sb3_trmrl.points.Point`: studies that train the same settings share the folder)
     :param save_freq: checkpoint interval of each run (env steps)
     :param heartbeat_interval: seconds between a worker's heartbeats
     :param study_name: the Optuna study's name (default ``ablate-<study>-<env_id>-<budget>``)
     :param conf_file: the RL-Zoo yaml whose ``env_id`` entry is the base every variant changes (default: the packaged
         ``zoo_configs/ppo.yml``; ``zoo_configs/ppo_paper.yml`` ablates the paper's model). A grid with a ``conf_file``
-        is told apart by a digest of that entry (:attr:`base_id`), which its study and its run folders record
+        is told apart by a digest of that entry (:attr:`base_id`), which its study records
     """
 
     study: str
@@ -183,9 +185,32 @@ class AblationStudy:
     def variant(self, label: str) -> Variant:
         return next(variant for variant in self.variants if variant.label == label)
 
-    def run_folder(self, label: str, seed: int) -> Path:
-        """The run folder of one point."""
-        return self.log_folder / f"{self.study}_{self.env_id}" / label / "trmrl" / f"{self.env_id}_{seed}"
+    def point(self, label: str, seed: int) -> Point:
+        """The training run of one (variant, seed) point."""
+        variant = self.variant(label)
+        return Point(
+            self.env_id,
+            "trmrl",
+            seed,
+            self.budget,
+            self.conf_file,
+            policy_kwargs=variant.policy_kwargs,
+            env_kwargs=variant.env_kwargs,
+        )
+
+    def run_folder(self, label: str, seed: int) -> RunFolder:
+        """The run folder of one point (:meth:`Point.folder <sb3_trmrl.points.Point.folder>`)."""
+        return self.point(label, seed).folder(self.log_folder)
+
+    @property
+    def workers_folder(self) -> Path:
+        """Where the grid's workers hold their liveness locks (:func:`~sb3_trmrl.studies.workers_folder`)."""
+        return workers_folder(self.storage, self.log_folder)
+
+    @property
+    def journal(self) -> bool:
+        """Whether the grid's storage is a journal file."""
+        return str(self.storage).endswith(".log")
 
     def _grid_record(self) -> dict[str, Any]:
         """What the study records of its grid (its ``grid`` user attribute)."""
@@ -233,7 +258,8 @@ class AblationStudy:
         elif saved != grid:
             raise ValueError(
                 f"The study {self.name!r} in {self.storage!r} holds another grid: {saved!r}; this call's: {grid!r}."
-                " Give this grid its own --study-name: its finished points are read from their run folders, not retrained"
+                " Give this grid its own --study-name: the points it shares with that grid are read from their run"
+                " folders, not retrained"
             )
         return study
 
@@ -251,32 +277,3 @@ def point_trials(study: optuna.Study) -> dict[tuple[str, int], list[FrozenTrial]
         if "variant" in params and "seed" in params:
             trials.setdefault((params["variant"], params["seed"]), []).append(trial)
     return trials
-
-
-def check_run_folders(grid: AblationStudy) -> None:
-    """
-    Refuse a grid whose run folders hold runs of another budget or another base config (the folders' paths name
-    neither).
-
-    :param grid: the ablation grid
-    :raises ValueError: naming the folder, what it holds and what the grid wants
-    """
-    for label in grid.labels:
-        for seed in grid.seeds:
-            folder = grid.run_folder(label, seed)
-            saved = read_run_config(folder)
-            if not saved:
-                continue
-            budget = saved.get("n_timesteps")
-            if budget is not None and int(budget) != grid.budget:
-                raise ValueError(
-                    f"{folder} holds a run of {int(budget)} env steps, not this grid's --budget {grid.budget}:"
-                    " give each budget its own --log-folder"
-                )
-            record = saved.get("ablation") or {}
-            if record.get("base") != grid.base_id:
-                held = _base_label(record.get("conf_file"), record.get("base"))
-                raise ValueError(
-                    f"{folder} holds a run of {held}, not of this grid's {grid.base_label()}:"
-                    " give each --conf-file its own --log-folder"
-                )

@@ -14,7 +14,7 @@ import torch as th
 from optuna.trial import TrialState
 
 from sb3_trmrl.ablations.claims import paper_claim
-from sb3_trmrl.ablations.grid import STUDIES, AblationStudy, check_run_folders, point_trials
+from sb3_trmrl.ablations.grid import STUDIES, AblationStudy, point_trials
 from sb3_trmrl.ablations.results import curve_key, point_results
 from sb3_trmrl.statistics import compare_pairs, interval_estimates, trend_test
 
@@ -78,7 +78,6 @@ def report(
     :return: the report
     :raises ValueError: when no point of the grid has finished (or no worker has started it)
     """
-    check_run_folders(grid)
     output = Path(output)
     key = curve_key(grid.env_id)
     metaworld = key == "rollout/success_rate"
@@ -112,7 +111,6 @@ def report(
                 "curves": [curve.tolist() for curve in curves],
                 "final": finals,
                 "end_of_training": ends,
-                "same_run_as": {seed: point.same_run_as for seed, point in points.items() if point.same_run_as},
                 "train_seconds": [point.train_seconds for point in points.values()],
             }
         )
@@ -127,7 +125,7 @@ def report(
             " their 95 % stratified-bootstrap intervals (rliable); comparisons: every pair per measure, exact"
             " permutation test, Holm-corrected per measure; trend: Kendall's tau between the claimed rank and the final"
             " score over every point, permutation p-value; verdicts: docs/studies.md; train_seconds: wall seconds of"
-            " training per seed, summed over resumed segments (a copy's are its source's)"
+            " training per seed, summed over resumed segments; a point that several studies share is one run"
         ),
         "variants": variants,
         "references": dict(references or {}),

@@ -1,42 +1,32 @@
-"""A finished point's results as its study keeps them: a report or status on any machine sees every machine's points.
+"""A finished point's results, as its run folder and its study keep them: a report on any machine sees every point.
 
-A worker records each point it finishes as a user attribute of the grid's study (:func:`result_key`): the training
-curve, the held-out meta-test, the training time and speed, and the source of a copied run. The storage then holds the
-whole study, so the report needs no run folder: the workers of a shared grid may keep theirs on their own disks, and a
-committed journal file rebuilds its report on a clean clone (a run folder on the reading machine comes first: it is
-the run). While a point trains, its trial records each progress
-line's env steps and speed (:data:`PROGRESS_ATTR`), which ``--status`` shows for points on other machines. A worker
-also stores the results of finished points that its storage lacks (points finished before results were stored) from
-their run folders.
+The trial that finishes a point records its result on itself (:data:`RESULT_ATTR`): the training curve, the held-out
+meta-test, the training time and speed. The storage then holds the whole grid, so a report needs no run folder: the
+workers of a shared grid may keep their folders on their own disks, and a committed journal file rebuilds its report
+on a clean clone. A run folder on the reading machine comes first: it is the run (a meta-test written again by
+``sb3-trmrl evaluate`` counts). While a point trains, its trial records each progress line's env steps, speed and
+time (:data:`PROGRESS_ATTR`), which ``--status`` shows for points on other machines.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
 from dataclasses import asdict, dataclass
-from pathlib import Path
 from typing import Any
 
 import optuna
+from optuna.trial import TrialState
 
-from sb3_trmrl.ablations.grid import AblationStudy
+from sb3_trmrl.ablations.grid import AblationStudy, point_trials
+from sb3_trmrl.run_folders import RunFolder
 
-__all__ = ["PROGRESS_ATTR", "PointResult", "curve_key", "point_results", "result_key", "store_results", "stored_result"]
+__all__ = ["PROGRESS_ATTR", "RESULT_ATTR", "PointResult", "curve_key", "point_results"]
 
-#: the user attribute of a point's running trial with its last progress line's env steps and speed
+#: the user attribute of a point's running trial with its last progress line's env steps, speed and wall time
 PROGRESS_ATTR = "progress"
-
-
-def result_key(label: str, seed: int) -> str:
-    """
-    The study's user attribute that holds a finished point's :class:`PointResult`.
-
-    >>> result_key("12", 0)
-    'result 12 seed 0'
-    """
-    return f"result {label} seed {seed}"
+#: the user attribute of a point's complete trial with the point's :class:`PointResult`
+RESULT_ATTR = "result"
 
 
 def curve_key(env_id: str) -> str:
@@ -62,7 +52,6 @@ class PointResult:
     :param meta_test: the held-out meta-test, as ``meta_test.json`` holds it (:class:`~sb3_trmrl.evaluation.MetaEvalResult`)
     :param train_seconds: wall seconds of training, summed over resumed segments (None when none was logged)
     :param fps: the last logged training speed (env steps per second)
-    :param same_run_as: for a copy of another study's run, that run's folder relative to the log folder
     """
 
     steps: list[int]
@@ -70,7 +59,6 @@ class PointResult:
     meta_test: dict[str, Any]
     train_seconds: float | None = None
     fps: float | None = None
-    same_run_as: str | None = None
 
     def score(self) -> float:
         """The held-out meta-test's score (mean over its episodes)."""
@@ -92,18 +80,17 @@ class PointResult:
         return cls(**{key: data[key] for key in cls.__dataclass_fields__ if key in data})
 
     @classmethod
-    def from_run_folder(cls, folder: str | os.PathLike, env_id: str) -> PointResult | None:
+    def from_run_folder(cls, run: RunFolder, env_id: str) -> PointResult | None:
         """
         A finished run folder's result (None before its model, its meta-test and a first curve point exist).
 
-        :param folder: the point's run folder
+        :param run: the point's run folder
         :param env_id: the grid's env id (it picks the curve)
         """
         from sb3_trmrl.plots import read_progress, training_seconds
-        from sb3_trmrl.run_folders import read_run_config
 
-        folder = Path(folder)
-        if not (folder / "model.zip").exists() or not (folder / "meta_test.json").exists():
+        folder = run.path
+        if not run.is_finished() or not run.meta_test_path.exists():
             return None
         steps, values = read_progress(folder, curve_key(env_id))
         keep = [index for index, value in enumerate(values) if math.isfinite(value)]
@@ -113,32 +100,33 @@ class PointResult:
         return cls(
             steps=[int(steps[index]) for index in keep],
             values=[round(float(values[index]), 6) for index in keep],
-            meta_test=json.loads((folder / "meta_test.json").read_text()),
+            meta_test=json.loads(run.meta_test_path.read_text()),
             train_seconds=training_seconds(folder),
             fps=float(fps[-1]) if len(fps) else None,
-            same_run_as=read_run_config(folder).get("same_run_as") or None,
         )
 
 
 def point_results(grid: AblationStudy, study: optuna.Study | None) -> dict[tuple[str, int], PointResult]:
     """
-    The finished points of a grid: each point's result as its run folder on this machine holds it (the folder is the
-    run: a meta-test written again by ``sb3-trmrl evaluate`` counts), else as its study stores it (a point finished on
-    another machine, a run folder removed).
+    The finished points of a grid: each point's result as its run folder on this machine holds it, else as the
+    newest complete trial of the point records it (a point finished on another machine, a run folder removed).
 
     :param grid: the ablation grid
     :param study: its Optuna study (None: the run folders only)
     :return: (variant, seed) -> result, for the finished points only
     """
-    stored = {} if study is None else study.user_attrs
+    trials = {} if study is None else point_trials(study)
     results = {}
     for label in grid.labels:
         for seed in grid.seeds:
             result = _folder_result(grid, label, seed)
-            if result is None and (data := stored.get(result_key(label, seed))) is not None:
+            for trial in reversed(trials.get((label, seed), [])) if result is None else []:
+                if trial.state != TrialState.COMPLETE or RESULT_ATTR not in trial.user_attrs:
+                    continue
                 try:
-                    result = PointResult.from_dict(data)
+                    result = PointResult.from_dict(trial.user_attrs[RESULT_ATTR])
                     result.score()
+                    break
                 except Exception as error:  # a damaged entry stops no report
                     print(f"ablate: the stored result of {label}, seed {seed} cannot be read ({error}); skipped", flush=True)
                     result = None
@@ -156,44 +144,5 @@ def _folder_result(grid: AblationStudy, label: str, seed: int) -> PointResult | 
             result.score()  # a meta-test that cannot be read is no result
         return result
     except Exception as error:  # a damaged or foreign folder stops no report and no worker
-        print(f"ablate: {folder} holds no readable result ({type(error).__name__}: {error}); skipped", flush=True)
+        print(f"ablate: {folder.path} holds no readable result ({type(error).__name__}: {error}); skipped", flush=True)
         return None
-
-
-def store_results(
-    grid: AblationStudy, study: optuna.Study, points: list[tuple[str, int]] | None = None
-) -> list[tuple[str, int]]:
-    """
-    Store in the study the result of each finished point whose run folder on this machine holds one that the study
-    lacks or holds otherwise (a meta-test written again). A failure to store is printed, not raised: it costs no
-    finished point.
-
-    :param grid: the ablation grid
-    :param study: its Optuna study
-    :param points: the (variant, seed) points to look at (default: the grid's)
-    :return: the points stored
-    """
-    stored, written = study.user_attrs, []
-    for label, seed in points if points is not None else [(v, seed) for v in grid.labels for seed in grid.seeds]:
-        result = _folder_result(grid, label, seed)
-        if result is None or stored.get(result_key(label, seed)) == result.to_dict():
-            continue
-        try:
-            study.set_user_attr(result_key(label, seed), result.to_dict())
-        except Exception as error:  # a storage error: the report reads this machine's folder meanwhile
-            print(f"ablate: the result of {label}, seed {seed} was not stored ({type(error).__name__}: {error})", flush=True)
-            continue
-        written.append((label, seed))
-    return written
-
-
-def stored_result(study: optuna.Study, label: str, seed: int) -> PointResult | None:
-    """
-    A point's result as its study stores it, or None.
-
-    :param study: the grid's Optuna study
-    :param label: the variant
-    :param seed: the seed
-    """
-    data = study.user_attrs.get(result_key(label, seed))
-    return None if data is None else PointResult.from_dict(data)

@@ -1,52 +1,34 @@
-"""Workers of an ablation grid: each trains or resumes unfinished (variant, seed) points and meta-tests them."""
+"""The grid runner: a worker that trains the unfinished points of an ablation grid, one Optuna trial per point.
+
+The study's ``GridSampler`` picks the points: the study's trials 0 to n - 1 are the grid's n points, in order, so
+workers that start together never pick the same one, and a later trial takes a point that no trial has finished or
+runs. A dead worker's trial (its :class:`~sb3_trmrl.studies.WorkerLock` free, or its heartbeat stale on a database) is
+failed and queued again by :func:`~sb3_trmrl.studies.fail_dead_trials`, and a trial that raises is queued again by
+:func:`~sb3_trmrl.studies.retry_callback`, at most three times each, after a back-off. Either way the retry trains
+in the point's own run folder (:class:`~sb3_trmrl.points.Point`) and resumes from its newest checkpoint.
+"""
 
 from __future__ import annotations
 
-import json
-import os
-import random
-import socket
 import time
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import Any
 
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from sb3_trmrl.ablations.grid import AblationStudy, check_run_folders, point_trials
-from sb3_trmrl.ablations.results import PROGRESS_ATTR, result_key, store_results, stored_result
-from sb3_trmrl.ablations.shared_runs import copy_finished_run, remove_unfinished_copy, same_finished_run
-from sb3_trmrl.ablations.status import point_status
-from sb3_trmrl.studies import fail_stale_trials, record_worker, retry_callback
-
-if TYPE_CHECKING:
-    from stable_baselines3.common.callbacks import BaseCallback
+from sb3_trmrl.ablations.grid import AblationStudy, point_trials
+from sb3_trmrl.ablations.results import PROGRESS_ATTR, RESULT_ATTR, PointResult, point_results
+from sb3_trmrl.studies import WorkerLock, fail_dead_trials, record_worker, retry_callback
 
 __all__ = ["PointsFailedError", "requeue_failed", "run_points"]
 
 
 class PointsFailedError(RuntimeError):
-    """Every point a worker ran failed (a full disk, a bad config): its batch script must see a non-zero exit."""
+    """Every point a worker ran failed (after its retries): the worker exits non-zero with the last reason."""
 
 
-def _point_states(study: optuna.Study) -> dict[tuple[str, int], list[TrialState]]:
-    return {point: [trial.state for trial in trials] for point, trials in point_trials(study).items()}
-
-
-def _untried_points(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, int]]:
-    """
-    The points no trial has run, runs or waits for: never tried, or only pruned (a worker that found the point taken
-    by a process that then did not finish it), and without a stored result.
-    """
-    states, stored = _point_states(study), study.user_attrs  # user_attrs: one read (a deep copy of every result)
-    return [
-        (label, seed)
-        for label in grid.labels
-        for seed in grid.seeds
-        if set(states.get((label, seed), [])) <= {TrialState.PRUNED} and result_key(label, seed) not in stored
-    ]
-
-
-def _progress_callback(trial: optuna.Trial, every: int, total: int, prefix: str) -> BaseCallback:
+def _progress_callback(trial: optuna.Trial, every: int, total: int, prefix: str) -> Any:
     """The point's progress lines, each also recorded on its trial, so that ``--status`` on any machine shows it."""
     from sb3_trmrl.callbacks import ProgressLineCallback
 
@@ -61,192 +43,154 @@ def _progress_callback(trial: optuna.Trial, every: int, total: int, prefix: str)
 def _record_progress(trial: optuna.Trial, steps: int, fps: float | None) -> None:
     """Record a point's progress on its trial; a storage error is printed, never raised into training."""
     try:
-        trial.set_user_attr(PROGRESS_ATTR, {"steps": steps, "fps": fps})
-    except Exception as error:  # e.g. a database that is briefly away, or the trial failed by a stale check
+        trial.set_user_attr(PROGRESS_ATTR, {"steps": steps, "fps": fps, "time": time.time()})
+    except Exception as error:  # e.g. a database that is briefly away, or the trial failed while its worker was away
         print(f"ablate: progress of trial {trial.number} not recorded ({type(error).__name__}: {error})", flush=True)
 
 
-def _train_point(grid: AblationStudy, trial: optuna.Trial, device: str) -> float:
+class PointObjective:
     """
-    One point: train (or resume) its run, meta-test its final model under the paper's protocol; the trial's value.
-    A point that trains what a finished point of another study trained is a copy of that run.
-    """
-    from sb3_trmrl.checkpoints import find_checkpoints
-    from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalResult, evaluate_meta
-    from sb3_trmrl.run_folders import RunFolderLock
-    from sb3_trmrl.training import METHODS, Run, evaluate_string, train
-
-    frozen = trial.study._storage.get_trial(trial._trial_id)
-    if "fixed_params" not in frozen.system_attrs and not frozen.params:  # a trial that no queued point belongs to
-        raise optuna.TrialPruned("another worker ran the point this call had queued")
-    label = trial.suggest_categorical("variant", grid.labels)
-    seed = trial.suggest_categorical("seed", grid.seeds)
-    variant = grid.variant(label)
-    folder = grid.run_folder(label, seed)
-    name = f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}"
-    record_worker(trial, folder)
-    running = [t.number for t in point_trials(trial.study).get((label, seed), []) if t.state == TrialState.RUNNING]
-    if min(running, default=trial.number) < trial.number:  # two workers queued the point at one moment: the older runs it
-        raise optuna.TrialPruned(f"{name}: trial {min(running)} runs this point")
-    stored = stored_result(trial.study, label, seed)
-    if stored is not None and not (folder / "model.zip").exists():  # finished by a worker with its own run folders
-        print(f"{name}: finished on another machine, held-out meta-test {stored.score():.4g} (stored)", flush=True)
-        return stored.score()
-    log_folder = folder.parent.parent  # train() puts the run in <log_folder>/trmrl/<env_id>_<seed>
-    started = time.monotonic()
-    if not (folder / "model.zip").exists():
-        lock = RunFolderLock(folder)
-        if not lock.try_acquire():  # another worker took the same point at the same moment: it finishes it
-            raise optuna.TrialPruned(f"{folder} is in use by a live process ({lock.holder()})")
-        base = {"base": grid.base_id, "conf_file": grid.conf_file} if grid.base_id is not None else {}
-        record = {"ablation": {"study": grid.study, "variant": label, **variant.params(), **base}}
-        entry = grid.base_entry()
-        overrides = {
-            "policy_kwargs": {**(evaluate_string(entry.get("policy_kwargs")) or {}), **variant.policy_kwargs},
-            "env_kwargs": {**(entry.get("env_kwargs") or {}), **variant.env_kwargs},
-        }
-        algo = METHODS["trmrl"][0]
-        config = {"env_id": grid.env_id, "method": "trmrl", "algo": algo, "seed": seed, "n_timesteps": grid.budget}
-        try:
-            remove_unfinished_copy(folder)
-            checkpoints = find_checkpoints(folder / "checkpoints")
-            same = None
-            if not checkpoints:
-                same = same_finished_run(grid, folder, {**config, "hyperparams": {**entry, **overrides}})
-            if same is not None:
-                copy_finished_run(same, folder, record, grid.log_folder)
-        finally:
-            lock.release()
-        if same is not None:
-            print(f"{name}: the same settings as {same}, copied", flush=True)
-        else:
-            start = checkpoints[0].steps if checkpoints else 0
-            print(f"{name}: training from step {start} of {grid.budget}", flush=True)
-            _record_progress(trial, start, None)  # not the progress of an attempt before this one
-            train(
-                grid.env_id,
-                conf_file=grid.conf_file,
-                seed=seed,
-                n_timesteps=grid.budget,
-                log_folder=log_folder,
-                save_freq=grid.save_freq,
-                resume=bool(checkpoints),
-                progress_bar=False,
-                device=device,
-                verbose=0,
-                overrides=overrides if not checkpoints else None,
-                extra_config=record,
-                callback=_progress_callback(trial, grid.save_freq, grid.budget, f"{name}: "),
-            )
-    result_path = folder / "meta_test.json"
-    if not result_path.exists():
-        run = Run.from_folder(folder)
-        model = run.load_model(device=device)
-        result = evaluate_meta(model, grid.env_id, **META_TEST_PROTOCOLS["paper"].kwargs(), **run.meta_test_kwargs())
-        result.save(result_path)
-    score = MetaEvalResult.from_dict(json.loads(result_path.read_text())).score()
-    store_results(grid, trial.study, [(label, seed)])  # the storage keeps the result: a report anywhere needs no folder
-    print(f"{name}: held-out meta-test {score:.4g} ({time.monotonic() - started:.0f} s)", flush=True)
-    return score
-
-
-def _retry_failed(study: optuna.Study, trial: FrozenTrial) -> None:
-    """Re-queue a point whose trial raised (as a killed worker's is re-queued), up to ``studies.MAX_RETRY`` times."""
-    if trial.state == TrialState.FAIL:
-        retry_callback()(study, trial)
-
-
-#: a point with a trial in one of these states is done, running or queued: nothing to queue again
-_LIVE = (TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)
-
-
-def requeue_failed(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, int]]:
-    """
-    Queue again each point of the grid whose retries are used up (no trial of it finished, runs or waits, and one
-    failed: killed, interrupted or raising more than ``studies.MAX_RETRY`` times), with its user attributes and a new
-    count of retries: where its checkpoints are (the same machine, a shared file system), it resumes from the newest.
-    Run it from one worker: two calls at the same moment can queue a point twice.
+    A worker's objective: the trial's point, trained (or resumed, or found finished) and meta-tested; its result is
+    recorded on the trial, and the held-out meta-test is the trial's value.
 
     :param grid: the ablation grid
-    :param study: its Optuna study
-    :return: the points queued again
+    :param worker: the lock this worker holds
+    :param device: torch device
     """
-    queued, stored = [], study.user_attrs
-    for (label, seed), trials in point_trials(study).items():
-        ended = [trial for trial in trials if trial.state == TrialState.FAIL]
-        if label not in grid.labels or seed not in grid.seeds or not ended or any(t.state in _LIVE for t in trials):
-            continue
-        if result_key(label, seed) in stored:  # finished, its trial's end not recorded: nothing to re-run
-            continue
-        user_attrs = {key: value for key, value in ended[-1].user_attrs.items() if key != PROGRESS_ATTR}
-        study.enqueue_trial({"variant": label, "seed": seed}, user_attrs=user_attrs)
-        queued.append((label, seed))
-    return queued
 
-
-#: picks the untried point a worker queues: not the ``random`` module, which SB3 seeds with each point's seed
-_PICK = random.SystemRandom()
-
-
-def _retry_interrupted(study: optuna.Study) -> None:
-    """Queue again this process's newest trial when an interrupt (Ctrl-C) failed it."""
-    mine = [
-        trial
-        for trial in study.get_trials(deepcopy=False, states=(TrialState.FAIL,))
-        if trial.user_attrs.get("pid") == os.getpid() and trial.user_attrs.get("host") == socket.gethostname()
-    ]
-    if mine:
-        retry_callback()(study, mine[-1])
-
-
-def _running_elsewhere(study: optuna.Study) -> int:
-    """The points that run on other workers: a RUNNING trial and none COMPLETE (this process runs none now)."""
-    states = _point_states(study)
-    return sum(TrialState.RUNNING in s and TrialState.COMPLETE not in s for s in states.values())
-
-
-class _Attempts:
-    """A worker's objective: trains a point, and remembers which trial runs now and why its points failed."""
-
-    def __init__(self, grid: AblationStudy, device: str) -> None:
-        self.grid, self.device = grid, device
+    def __init__(self, grid: AblationStudy, worker: WorkerLock, device: str = "auto") -> None:
+        self.grid, self.worker, self.device = grid, worker, device
         self.errors: list[str] = []
         self.current: int | None = None  # the number of the trial this worker runs now
 
     def __call__(self, trial: optuna.Trial) -> float:
         self.current = trial.number
         try:
-            return _train_point(self.grid, trial, self.device)
-        except optuna.TrialPruned:  # not a failure: another worker runs the point, or the point is not the grid's
-            raise
-        except Exception as error:  # Optuna fails the trial (catch=) and its callback queues the retry
+            return self._run(trial)
+        except Exception as error:  # Optuna fails the trial (catch=) and the callback queues its retry
             self.errors.append(f"{type(error).__name__}: {error}")
             raise
 
+    def _run(self, trial: optuna.Trial) -> float:
+        from sb3_trmrl.points import meta_test_point, train_point
 
-def _run_one_point(grid: AblationStudy, study: optuna.Study, attempts: _Attempts) -> bool:
+        grid = self.grid
+        label = trial.suggest_categorical("variant", grid.labels)
+        seed = trial.suggest_categorical("seed", grid.seeds)
+        folder = grid.run_folder(label, seed)
+        record_worker(trial, folder.path, self.worker)
+        name = f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}"
+        elsewhere = point_results(grid, trial.study).get((label, seed)) if not folder.is_finished() else None
+        if elsewhere is not None:  # finished by a worker with its own run folders
+            print(f"{name}: finished on another machine, held-out meta-test {elsewhere.score():.4g} (stored)", flush=True)
+            trial.set_user_attr(RESULT_ATTR, elsewhere.to_dict())
+            return elsewhere.score()
+        started = time.monotonic()
+        if not folder.is_finished(grid.budget):
+            start = max((checkpoint.steps for checkpoint in folder.checkpoints()), default=0)
+            print(f"{name}: training from step {start} of {grid.budget}", flush=True)
+        train_point(
+            grid.point(label, seed),
+            grid.log_folder,
+            say=lambda text: print(f"{name}: {text}", flush=True),
+            save_freq=grid.save_freq,
+            progress_bar=False,
+            device=self.device,
+            verbose=0,
+            callback=_progress_callback(trial, grid.save_freq, grid.budget, f"{name}: "),
+        )
+        score = meta_test_point(folder, self.device)
+        print(f"{name}: held-out meta-test {score:.4g} ({time.monotonic() - started:.0f} s)", flush=True)
+        result = PointResult.from_run_folder(folder, grid.env_id)
+        try:
+            if result is not None:
+                trial.set_user_attr(RESULT_ATTR, result.to_dict())  # a report anywhere needs no run folder
+        except optuna.exceptions.UpdateFinishedTrialError:
+            pass  # failed as stale while this worker was away: its retry stores the result (see _run_one_point)
+        return score
+
+
+def _trial(study: optuna.Study, number: int) -> FrozenTrial:
+    return next(trial for trial in study.get_trials(deepcopy=False) if trial.number == number)
+
+
+def _retry_failed(study: optuna.Study, trial: FrozenTrial) -> None:
+    """Queue again a point whose trial raised (as a dead worker's is queued again), at most three times."""
+    if trial.state == TrialState.FAIL:
+        retry_callback()(study, trial)
+
+
+def _run_one_point(grid: AblationStudy, study: optuna.Study, objective: PointObjective) -> bool:
     """
-    One trial of the study (a queued point), its failures caught and retried by Optuna's callback.
+    One trial of the study: a queued retry, else the sampler's next point.
 
     :return: whether the point failed
     """
-    before = len(attempts.errors)
+    before = len(objective.errors)
     try:
-        study.optimize(attempts, n_trials=1, catch=(Exception,), callbacks=[_retry_failed])
+        study.optimize(objective, n_trials=1, catch=(Exception,), callbacks=[_retry_failed])
     except KeyboardInterrupt:  # Optuna fails the trial and skips its callbacks: queue it again, as a kill does
-        _retry_interrupted(study)
+        if objective.current is not None and _trial(study, objective.current).state == TrialState.FAIL:
+            retry_callback()(study, _trial(study, objective.current))
         raise
-    except (ValueError, AssertionError):  # Optuna 5.1 hides "Cannot tell a FAIL trial" behind an assert
-        ended = [t for t in study.get_trials(deepcopy=False) if t.number == attempts.current and t.state != TrialState.RUNNING]
-        if not ended:
+    except (ValueError, AssertionError, optuna.exceptions.UpdateFinishedTrialError):
+        # Optuna 5.1 reports "Cannot tell a FAIL trial" as an AssertionError: the trial was failed as stale while this
+        # worker was away (a database out of reach longer than the grace period); its retry finds the run folder
+        if objective.current is None or _trial(study, objective.current).state == TrialState.RUNNING:
             raise
         print(
-            f"ablate {grid.study} {grid.env_id}: trial {ended[0].number} was failed as stale while this worker was"
-            " away (suspended, or cut from the storage); its run folder holds what it trained, and its retry takes"
-            " it from there",
+            f"ablate {grid.study} {grid.env_id}: trial {objective.current} was failed as stale while this worker was"
+            " away; its run folder holds what it trained, and its retry takes it from there",
             flush=True,
         )
-    return len(attempts.errors) > before
+    return len(objective.errors) > before
+
+
+def _open_points(grid: AblationStudy, study: optuna.Study) -> tuple[int, int, int]:
+    """
+    How many points a worker can start (queued retries, and points no trial has tried) and how many run elsewhere.
+
+    :return: (queued, untried, running)
+    """
+    trials = point_trials(study)
+    queued = sum(trial.state == TrialState.WAITING for history in trials.values() for trial in history)
+    untried = sum((label, seed) not in trials for label in grid.labels for seed in grid.seeds)
+    running = sum(
+        any(t.state == TrialState.RUNNING for t in history) and all(t.state != TrialState.COMPLETE for t in history)
+        for history in trials.values()
+    )
+    return queued, untried, running
+
+
+def requeue_failed(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, int]]:
+    """
+    Queue again each point whose retries are used up (no trial of it finished, runs or waits, and one failed), as a
+    copy of its last trial with a new count of retries; it resumes from the point's newest checkpoint. Run it from
+    one worker: two calls at one moment queue a point twice (the second trial then finds the point finished).
+
+    :param grid: the ablation grid
+    :param study: its Optuna study
+    :return: the points queued again
+    """
+    queued = []
+    live = (TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)
+    for (label, seed), trials in point_trials(study).items():
+        if label not in grid.labels or seed not in grid.seeds or any(t.state in live for t in trials):
+            continue
+        last = trials[-1]
+        system_attrs = {k: v for k, v in last.system_attrs.items() if k not in ("failed_trial", "retry_history")}
+        user_attrs = {k: v for k, v in last.user_attrs.items() if k != PROGRESS_ATTR}
+        study.add_trial(
+            optuna.trial.create_trial(
+                state=TrialState.WAITING,
+                params=last.params,
+                distributions=last.distributions,
+                user_attrs=user_attrs,
+                system_attrs=system_attrs,
+            )
+        )
+        queued.append((label, seed))
+    return queued
 
 
 def run_points(
@@ -255,61 +199,53 @@ def run_points(
     max_points: int | None = None,
     retry_failed: bool = False,
     wait: bool = False,
+    sleep: Callable[[float], None] | None = None,
 ) -> int:
     """
-    Work through the grid's unfinished points until none is left (or ``max_points`` were run): queued points first
-    (retries of killed or failed points, points queued by hand with ``enqueue_trial``), then an untried point at
-    random, which this call queues (so that Optuna's ``GridSampler`` never picks a point a queued trial has run).
+    Work through the grid's unfinished points until none is left (or ``max_points`` were run).
 
     :param grid: the ablation grid
     :param device: torch device
     :param max_points: stop after this many points (None: until the grid is done)
     :param retry_failed: first queue again the points whose retries are used up (:func:`requeue_failed`)
-    :param wait: with no point left to start, wait while points run on other workers, checking every heartbeat
-        interval, and run any whose worker dies (its heartbeat goes stale); return once none runs. Without it a
-        worker returns at once, and a point whose worker dies after that waits for the next call.
+    :param wait: with no point left to start, wait while points run on other workers, looking every heartbeat
+        interval, and take over any whose worker dies; return once none runs
+    :param sleep: how the worker waits (default ``time.sleep``; a test's stand-in)
     :return: the number of points this call ran
     :raises PointsFailedError: when every point this call ran failed (after its retries, each after a back-off of
         1, 2, 4, ... seconds, at most one heartbeat interval), naming the last error
     """
-    check_run_folders(grid)
+    sleep = sleep or time.sleep
     study = grid.open()
-    store_results(grid, study)  # points that finished before results were stored
-    if retry_failed:
-        fail_stale_trials(study)  # a dead worker's point with retries left is queued by its retry callback
-        for label, seed in requeue_failed(grid, study):
-            print(f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}: queued again", flush=True)
-    done, waited, failures = 0, False, 0
-    attempts = _Attempts(grid, device)
-    while max_points is None or done < max_points:
-        fail_stale_trials(study)  # a dead worker's point is queued again before the grid is read
-        waiting = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
-        untried = _untried_points(grid, study)
-        if not waiting and not untried:
-            running = _running_elsewhere(study) if wait else 0
-            if not running:
-                break
-            if not waited:
-                print(f"ablate {grid.study} {grid.env_id}: waiting while {running} points run on other workers", flush=True)
-            waited = True
-            time.sleep(grid.heartbeat_interval)  # a dead worker's point is stale after two intervals without a beat
-            continue
-        waited = False
-        print(f"ablate {grid.study} {grid.env_id}: {len(untried)} untried, {len(waiting)} queued points", flush=True)
-        if not waiting:  # queue an untried point, picked at random so that workers starting together differ
-            label, seed = _PICK.choice(untried)
-            study.enqueue_trial({"variant": label, "seed": seed})
-        failed = _run_one_point(grid, study, attempts)
-        done += 1
-        failures = failures + 1 if failed else 0
-        if failures:  # a retry at once would fail the same way: back off
-            time.sleep(min(float(grid.heartbeat_interval), 2.0 ** (failures - 1)))
-    complete = sum(row["state"] == "complete" for row in point_status(grid))  # as --status counts them
+    done, failures, waited = 0, 0, False
+    with WorkerLock(grid.workers_folder) as worker:
+        objective = PointObjective(grid, worker, device)
+        if retry_failed:
+            for label, seed in requeue_failed(grid, study):
+                print(f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}: queued again", flush=True)
+        while max_points is None or done < max_points:
+            fail_dead_trials(study, grid.journal)
+            queued, untried, running = _open_points(grid, study)
+            if not queued and not untried:
+                if not (wait and running):
+                    break
+                if not waited:
+                    print(f"ablate {grid.study} {grid.env_id}: waiting while {running} points run elsewhere", flush=True)
+                waited = True
+                sleep(grid.heartbeat_interval)
+                continue
+            waited = False
+            print(f"ablate {grid.study} {grid.env_id}: {untried} untried, {queued} queued points", flush=True)
+            failures = failures + 1 if _run_one_point(grid, study, objective) else 0
+            done += 1
+            if failures:  # a retry at once would fail the same way: back off
+                sleep(min(float(grid.heartbeat_interval), 2.0 ** (failures - 1)))
+    complete = len(point_results(grid, study))
     print(
         f"ablate {grid.study} {grid.env_id}: {complete} of {len(grid.labels) * len(grid.seeds)} points complete,"
-        f" {_running_elsewhere(study)} running on other workers; this call ran {done}",
+        f" {_open_points(grid, study)[2]} running elsewhere; this call ran {done}",
         flush=True,
     )
-    if done and len(attempts.errors) >= done:
-        raise PointsFailedError(f"all {done} points this call ran failed; the last: {attempts.errors[-1]}")
+    if done and len(objective.errors) >= done:
+        raise PointsFailedError(f"all {done} points this call ran failed; the last: {objective.errors[-1]}")
     return done

@@ -2,53 +2,27 @@
 
 from __future__ import annotations
 
-import os
-import socket
 from typing import Any
 
 import numpy as np
-import optuna
-from optuna.storages._heartbeat import BaseHeartbeat
-from optuna.trial import FrozenTrial, TrialState
+from optuna.trial import TrialState
 
 from sb3_trmrl.ablations.grid import AblationStudy, point_trials
 from sb3_trmrl.ablations.results import PROGRESS_ATTR, point_results
+from sb3_trmrl.studies import worker_alive
 
 __all__ = ["point_status", "print_status", "seconds_left"]
 
-
-def _worker_alive(trial: FrozenTrial) -> bool | None:
-    """Whether a running trial's worker process lives (None when it runs on another host)."""
-    if trial.user_attrs.get("host") != socket.gethostname() or "pid" not in trial.user_attrs:
-        return None
-    try:
-        os.kill(int(trial.user_attrs["pid"]), 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 #: which of a point's trials says where it stands: a finished one, else a live or queued one, else the latest other
-#: (a pruned trial is a worker that found the point taken by another)
 _STATE_RANK = {TrialState.COMPLETE: 3, TrialState.RUNNING: 2, TrialState.WAITING: 2}
-
-
-def _stale_trial_ids(study: optuna.Study) -> set[int]:
-    """The RUNNING trials whose heartbeat is older than the storage's grace period (their workers are gone)."""
-    storage = study._storage
-    if not isinstance(storage, BaseHeartbeat) or storage.get_heartbeat_interval() is None:
-        return set()
-    return set(storage._get_stale_trial_ids(study._study_id))
 
 
 def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
     """
     Where each (variant, seed) point of the grid stands: its state (``complete``, ``running``, ``queued``, ``failed``,
-    ``untried``; ``running, worker dead`` for a killed worker on this host or a worker anywhere whose heartbeat is past
-    the grace period, which the next worker re-runs), the env
-    steps its run has logged, its last training speed, its worker and its held-out meta-test.
+    ``untried``; ``running, worker dead`` for a trial whose worker's lock is free, which the next worker re-runs;
+    on a database, a worker on a machine that shares no file system with this one is failed by its heartbeat), the
+    env steps its run has logged, its last training speed, its worker and its held-out meta-test.
 
     :param grid: the ablation grid
     :return: one dict per point, in grid order
@@ -63,7 +37,6 @@ def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
         )
     trials = point_trials(study)
     finished = point_results(grid, study)
-    stale = _stale_trial_ids(study)
     names = {TrialState.COMPLETE: "complete", TrialState.RUNNING: "running", TrialState.WAITING: "queued"}
     rows = []
     for label in grid.labels:
@@ -71,22 +44,17 @@ def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
             history = trials.get((label, seed), [])
             latest = max(history, key=lambda trial: (_STATE_RANK.get(trial.state, 0), trial.number), default=None)
             state = "untried" if latest is None else names.get(latest.state, "failed")
-            if state == "failed" and latest is not None and latest.state == TrialState.PRUNED:
-                state = "untried"  # only pruned: a worker found it taken by a process that did not finish it
-            if (
-                latest is not None
-                and latest.state == TrialState.RUNNING
-                and (_worker_alive(latest) is False or latest._trial_id in stale)
-            ):
+            alive = worker_alive(latest, grid.journal) if latest is not None and latest.state == TrialState.RUNNING else None
+            if alive is False:
                 state = "running, worker dead"
             result = finished.get((label, seed))
             if result is not None:  # a finished point: what the storage (or its folder) keeps
                 state, (done, fps) = "complete", (result.steps[-1], result.fps)
-            elif latest is not None and latest.state == TrialState.RUNNING and _worker_alive(latest) is None:
+            elif latest is not None and latest.state == TrialState.RUNNING and alive is None:
                 line = latest.user_attrs.get(PROGRESS_ATTR, {})  # on another machine: its worker's last progress line
                 done, fps = int(line.get("steps", 0)), line.get("fps")
             else:  # a point on its way here (or not started): what its run folder on this machine has logged
-                logged, speeds = read_progress(grid.run_folder(label, seed), "time/fps")
+                logged, speeds = read_progress(grid.run_folder(label, seed).path, "time/fps")
                 done, fps = (int(logged[-1]), float(speeds[-1])) if len(logged) else (0, None)
             rows.append(
                 {
