@@ -69,4 +69,4 @@ benchmarks/seed_queue.sh
 H=$OUT/halfcheetahvel
 $PY benchmarks/main_statistics.py --output $OUT/main_statistics.json --env PointGoal $OUT/pointgoal/trmrl.json \
     --env HalfCheetahVel $H/main.json $H/mlp_seed3.json $H/oracle_seed3.json $H/mlp_seed4.json $H/oracle_seed4.json \
-    --env HalfCheetahDir $OUT/halfcheetahdir/main.json $OUT/halfcheetahdir/trmrl_seed1.json --env AntDir $OUT/antdir/main.json
+    --env HalfCheetahDir $OUT/halfcheetahdir/main.json $OUT/halfcheetahdir/trmrl_seed1.json --env AntDir $OUT/antdir/main.json $OUT/antdir/trmrl_seed1.json
