@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sb3_trmrl.run_folders import RunFolder
+from sb3_trmrl.run_folders import RunFolder, RunFolderLock
 
 __all__ = ["Point", "effective_settings", "meta_test_point", "train_point"]
 
@@ -102,8 +102,8 @@ class Point:
 
     def folder(self, root: str | os.PathLike) -> RunFolder:
         """
-        The point's run folder under ``root``. A folder of the former layout, ``<env_id>_<seed>`` without the
-        digest, that trains these settings and that no live process holds is renamed to it (once).
+        The point's run folder under ``root``: ``<method>/<env_id>_<seed>_<digest>``, or a folder of the former layout,
+        ``<env_id>_<seed>`` without the digest, that trains these settings (it is used where it is).
 
         :param root: the root of the run folders
         """
@@ -111,12 +111,7 @@ class Point:
         base = Path(root) / self.method / f"{self.env_id}_{self.seed}"
         folder = base.with_name(f"{base.name}_{digest}")
         if not folder.exists() and base.is_dir() and _digest_of(RunFolder(base)) == digest:
-            lock = RunFolder(base).lock()
-            if lock.try_acquire():
-                try:
-                    base.rename(folder)
-                finally:
-                    lock.release()
+            return RunFolder(base)
         return RunFolder(folder)
 
 
@@ -129,8 +124,8 @@ def _digest_of(folder: RunFolder) -> str | None:
         return None
 
 
-def _wait_until_free(folder: RunFolder, say: Callable[[str], None]) -> None:
-    """Wait while a live process holds the folder (the point's first trial, on a worker that was away)."""
+def _wait_until_free(folder: RunFolder, say: Callable[[str], None]) -> RunFolderLock:
+    """The folder's lock, taken: wait while another live process holds it (a point's first trial, say)."""
     lock = folder.lock()
     told = False
     while not lock.try_acquire():
@@ -138,7 +133,7 @@ def _wait_until_free(folder: RunFolder, say: Callable[[str], None]) -> None:
             say(f"{folder.path} is in use by a live process ({lock.holder()}): waiting for it")
             told = True
         time.sleep(LOCK_POLL_SECONDS)
-    lock.release()
+    return lock
 
 
 def train_point(
@@ -149,8 +144,8 @@ def train_point(
 ) -> RunFolder:
     """
     Train a point in its run folder: nothing when it is finished, from its newest checkpoint when it has one, else
-    from step 0. A folder that another live process holds is waited for first, so that a point is never trained
-    twice on one file system.
+    from step 0. A folder that another live process holds is waited for first (also when another process takes it
+    between that wait and the claim), so that a point is never trained twice on one file system.
 
     :param point: the point
     :param root: the root of the run folders
@@ -162,23 +157,28 @@ def train_point(
     from sb3_trmrl.training import train
 
     folder = point.folder(root)
-    _wait_until_free(folder, say)
-    if folder.is_finished(point.budget):
+    extra_config = {"point": point.digest(), **train_kwargs.pop("extra_config", {})}
+    while True:
+        _wait_until_free(folder, say).release()
+        if folder.is_finished(point.budget):
+            return folder
+        resume = bool(folder.checkpoints())
+        try:
+            train(
+                point.env_id,
+                method=point.method,
+                conf_file=point.conf_file,
+                seed=point.seed,
+                n_timesteps=point.budget,
+                resume=resume,
+                run_folder=folder.path,
+                overrides=None if resume else point.overrides(),
+                extra_config=extra_config,
+                **train_kwargs,
+            )
+        except BlockingIOError:  # another process took the folder between the wait and the claim: wait for it
+            continue
         return folder
-    resume = bool(folder.checkpoints())
-    train(
-        point.env_id,
-        method=point.method,
-        conf_file=point.conf_file,
-        seed=point.seed,
-        n_timesteps=point.budget,
-        resume=resume,
-        run_folder=folder.path,
-        overrides=None if resume else point.overrides(),
-        extra_config={"point": point.digest(), **train_kwargs.pop("extra_config", {})},
-        **train_kwargs,
-    )
-    return folder
 
 
 def meta_test_point(folder: RunFolder, device: str = "auto") -> float:
@@ -194,11 +194,14 @@ def meta_test_point(folder: RunFolder, device: str = "auto") -> float:
 
     result = folder.meta_test()
     if result is None:
-        with folder.lock():
+        lock = _wait_until_free(folder, print)
+        try:
             result = folder.meta_test()
             if result is None:
                 run = Run.from_folder(folder.path)
                 model = run.load_model(device=device)
                 result = evaluate_meta(model, run.env_id, **META_TEST_PROTOCOLS["paper"].kwargs(), **run.meta_test_kwargs())
                 result.save(folder.meta_test_path)
+        finally:
+            lock.release()
     return result.score()

@@ -75,6 +75,7 @@ class RunFolderLock:
         Take the lock if no live process holds it.
 
         :return: whether it was taken
+        :raises OSError: when the holder's record cannot be written (the lock is given back first)
         """
         if self._file is not None:
             return True
@@ -85,10 +86,14 @@ class RunFolderLock:
         except OSError:
             file.close()
             return False
-        file.seek(0)
-        file.truncate()
-        json.dump({"host": socket.gethostname(), "pid": os.getpid(), "since": time.time()}, file)
-        file.flush()
+        try:
+            file.seek(0)
+            file.truncate()
+            json.dump({"host": socket.gethostname(), "pid": os.getpid(), "since": time.time()}, file)
+            file.flush()
+        except OSError:  # a full disk, say: give the lock back, or this process would hold it with no way to let go
+            file.close()
+            raise
         self._file = file
         return True
 

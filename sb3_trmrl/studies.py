@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import socket
+import time
 import warnings
 from collections.abc import Callable, Generator
 from pathlib import Path
@@ -51,8 +52,10 @@ __all__ = [
 DEFAULT_HEARTBEAT_INTERVAL = 60
 #: how often a killed worker's trial is re-run before it stays failed
 MAX_RETRY = 3
-#: the user attribute of a trial with the path of its worker's :class:`WorkerLock`
+#: the user attributes of a trial with the file name of its worker's :class:`WorkerLock`, and the trial it was recorded
+#: for (a retry copies its predecessor's user attributes)
 _WORKER_LOCK_ATTR = "worker_lock"
+_WORKER_TRIAL_ATTR = "worker_trial"
 
 
 #: the start of every line Optuna's journal writes (``json.dumps`` of a dict whose first key is ``op_code``)
@@ -181,16 +184,19 @@ class ResilientRDBStorage(RDBStorage):
 
 class WorkerLock:
     """
-    A worker's liveness: an ``fcntl.flock`` on ``<folder>/<host>-<pid>.lock`` that the worker holds while it runs
-    trials, and that the operating system drops when the process ends, however it ends. A suspended (``SIGSTOP``)
-    worker, or one cut from its database for a while, still holds it: it is alive, and its trial is not taken from
-    it. Every machine that shares ``folder`` (one machine, or a shared file system) can tell.
+    A worker's liveness: an ``fcntl.flock`` on ``<folder>/<host>-<pid>-<random>.lock`` that the worker holds while it
+    runs trials, and that the operating system drops when the process ends, however it ends. A suspended
+    (``SIGSTOP``) worker, or one cut from its database for a while, still holds it: it is alive, and its trial is not
+    taken from it. Every machine that shares ``folder`` (one machine, or a shared file system) can tell. The random
+    part tells apart two workers with one host name and PID (containers).
 
     :param folder: the folder of the workers' locks (created if missing)
     """
 
     def __init__(self, folder: str | os.PathLike) -> None:
-        self.path = (Path(folder) / f"{socket.gethostname()}-{os.getpid()}.lock").absolute()
+        import uuid
+
+        self.path = Path(folder) / f"{socket.gethostname()}-{os.getpid()}-{uuid.uuid4().hex[:8]}.lock"
         self._file: Any = None
 
     def __enter__(self) -> WorkerLock:
@@ -206,34 +212,43 @@ class WorkerLock:
         self.path.unlink(missing_ok=True)
 
 
-def worker_alive(trial: FrozenTrial, journal: bool = False) -> bool | None:
+def worker_alive(trial: FrozenTrial, folder: str | os.PathLike, journal: bool = False, grace: float = 60.0) -> bool | None:
     """
-    Whether the worker of a running trial lives, as its :class:`WorkerLock` says; None when this machine cannot
-    tell (the trial records no lock, or one on another machine's disk).
+    Whether the worker of a running trial lives, as its :class:`WorkerLock` in ``folder`` says (the lock is only
+    looked at, never created); None when this machine cannot tell.
 
-    :param trial: a trial that :func:`record_worker` recorded
-    :param journal: whether the study is a journal file: its workers keep their locks beside it, so a lock that this
-        file system lacks belongs to no live worker (a journal carried to another machine)
+    :param trial: a running trial
+    :param folder: this machine's folder of the study's worker locks (:func:`workers_folder`)
+    :param journal: whether the study is a journal file: every worker of it keeps its lock beside it, so a lock that
+        is missing belongs to no live worker (a journal carried to another machine)
+    :param grace: seconds after its start within which a trial may not have recorded its worker yet
+    :return: True (alive), False (dead) or None (a worker on a machine that shares no file system with this one, or a
+        trial too young to tell)
     """
     import fcntl
 
-    path = trial.user_attrs.get(_WORKER_LOCK_ATTR)
-    if path is None:
+    attrs = trial.user_attrs
+    if attrs.get(_WORKER_LOCK_ATTR) is None or attrs.get(_WORKER_TRIAL_ATTR) != trial.number:
+        # no worker recorded yet, or only the dead predecessor's (a retry copies the user attributes)
+        started = trial.datetime_start.timestamp() if trial.datetime_start is not None else time.time()
+        return False if journal and time.time() - started > grace else None
+    path = Path(folder) / Path(attrs[_WORKER_LOCK_ATTR]).name
+    try:
+        descriptor = os.open(path, os.O_RDONLY)
+    except FileNotFoundError:  # gone with its worker, or on another machine's disk
+        return False if journal or attrs.get("host") == socket.gethostname() else None
+    except OSError:  # e.g. another user's lock file: this machine cannot tell
         return None
     try:
-        file = open(path, "a")
-    except FileNotFoundError:  # gone with its worker, or on another machine's disk
-        return False if journal or trial.user_attrs.get("host") == socket.gethostname() else None
-    with file:
-        try:
-            fcntl.flock(file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            return True
-        fcntl.flock(file.fileno(), fcntl.LOCK_UN)
+        fcntl.flock(descriptor, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except OSError:
+        return True
+    finally:
+        os.close(descriptor)  # drops the shared lock, if taken
     return False
 
 
-def fail_dead_trials(study: optuna.Study, journal: bool = False) -> list[int]:
+def fail_dead_trials(study: optuna.Study, folder: str | os.PathLike, journal: bool = False, grace: float = 60.0) -> list[int]:
     """
     Fail the running trials of dead workers, and queue each again (:func:`retry_callback`, at most
     :data:`MAX_RETRY` times): on an RDB storage, Optuna's ``fail_stale_trials`` for the trials whose heartbeat is
@@ -241,7 +256,9 @@ def fail_dead_trials(study: optuna.Study, journal: bool = False) -> list[int]:
     worker that two machines find dead at one moment is failed and queued once (the second ``tell`` is refused).
 
     :param study: the study
+    :param folder: this machine's folder of the study's worker locks (:func:`workers_folder`)
     :param journal: whether the study is a journal file (:func:`worker_alive`)
+    :param grace: seconds after its start within which a trial may not have recorded its worker yet
     :return: the numbers of the trials failed here by their worker lock
     """
     with warnings.catch_warnings():  # Optuna calls heartbeats experimental; this project relies on them
@@ -249,7 +266,7 @@ def fail_dead_trials(study: optuna.Study, journal: bool = False) -> list[int]:
         optuna.storages.fail_stale_trials(study)
     failed = []
     for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
-        if worker_alive(trial, journal) is not False:
+        if worker_alive(trial, folder, journal, grace) is not False:
             continue
         try:
             study.tell(trial.number, state=TrialState.FAIL)
@@ -257,7 +274,7 @@ def fail_dead_trials(study: optuna.Study, journal: bool = False) -> list[int]:
             pass  # a GridSampler whose grid is spent calls Study.stop after the state is set: outside optimize it raises
         except (ValueError, AssertionError, optuna.exceptions.UpdateFinishedTrialError):
             continue  # another worker failed it first
-        ended = next(t for t in study.get_trials(deepcopy=False) if t.number == trial.number)
+        ended = next(t for t in study.get_trials(deepcopy=True) if t.number == trial.number)
         retry_callback()(study, ended)
         failed.append(trial.number)
     return failed
@@ -381,7 +398,8 @@ def record_worker(trial: optuna.Trial, run_folder: str | os.PathLike | None = No
     trial.set_user_attr("host", socket.gethostname())
     trial.set_user_attr("pid", os.getpid())
     if worker is not None:
-        trial.set_user_attr(_WORKER_LOCK_ATTR, str(worker.path))
+        trial.set_user_attr(_WORKER_LOCK_ATTR, worker.path.name)
+        trial.set_user_attr(_WORKER_TRIAL_ATTR, trial.number)
     if run_folder is not None:
         trial.set_user_attr("run_folder", str(run_folder))
 

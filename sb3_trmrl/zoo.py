@@ -248,7 +248,8 @@ def optimize(argv: list[str]) -> None:
     storage_text = _option(argv, "--storage")
     storage = None if storage_text is None else make_storage(storage_text, interval)
     log_folder = _option(argv, "-f") or _option(argv, "--log-folder") or "logs"
-    worker = WorkerLock(workers_folder(storage_text or "", log_folder))
+    locks = workers_folder(storage_text or "", log_folder)
+    worker = WorkerLock(locks)
     journal = str(storage_text).endswith(".log")
     zoo_sampler = HYPERPARAMS_SAMPLER["ppo"]
     zoo_objective = ExperimentManager.objective
@@ -270,7 +271,9 @@ def optimize(argv: list[str]) -> None:
         if storage is not None:
             kwargs["storage"] = storage
         study = zoo_create_study(*args, **kwargs)
-        fail_dead_trials(study, journal)  # before the zoo counts trials: a dead worker's trial is not live
+        fail_dead_trials(
+            study, locks, journal, 2 * interval
+        )  # before the zoo counts trials: a dead worker's trial is not live
         return study
 
     if "-optimize" not in argv and "--optimize-hyperparameters" not in argv:

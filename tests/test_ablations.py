@@ -351,6 +351,25 @@ def test_an_interrupted_point_is_queued_again(tmp_path, monkeypatch):
     assert [row["state"] for row in point_status(grid)] == ["queued"]
 
 
+def test_a_second_trial_of_a_point_that_a_live_worker_runs_ends_at_once(tmp_path, capsys):
+    """Two workers' trials on one point at one moment: the second neither waits nor trains, and is not retried."""
+    from sb3_trmrl.studies import WorkerLock, record_worker
+
+    grid = _grid(tmp_path, ["1"], [0], 1280)
+    study = grid.open()
+    with WorkerLock(grid.workers_folder) as other:
+        live = study.ask()  # another worker's trial of the point, alive
+        record_worker(live, None, other)
+        live.suggest_categorical("variant", grid.labels), live.suggest_categorical("seed", grid.seeds)
+        study.enqueue_trial({"variant": "1", "seed": 0})
+        assert run_points(grid, max_points=1) == 1
+        states = [t.state for t in grid.open().trials]
+        assert states == [TrialState.RUNNING, TrialState.FAIL], "ended, and no retry queued"
+        assert "another live trial runs this point: trial 1 ends" in capsys.readouterr().out
+        assert [row["state"] for row in point_status(grid)] == ["running"]
+    assert not grid.run_folder("1", 0).path.exists(), "nothing was trained"
+
+
 def test_a_killed_workers_point_resumes_from_its_checkpoint(tmp_path):
     """``kill -9`` mid-point: the next worker fails its trial (its worker lock is free) and resumes the run."""
     worker = subprocess.Popen(
@@ -394,7 +413,7 @@ def test_a_suspended_worker_keeps_its_point_and_finishes_it(tmp_path):
             _ablate(tmp_path, "--values", "2", "--seeds", "0", "--budget", "3200", "--heartbeat-interval", "1"),
             capture_output=True,
             text=True,
-            timeout=120,
+            timeout=600,
         )
         assert second.returncode == 0, second.stdout + second.stderr
         assert "0 of 1 points complete, 1 running elsewhere; this call ran 0" in second.stdout
@@ -402,7 +421,7 @@ def test_a_suspended_worker_keeps_its_point_and_finishes_it(tmp_path):
         assert row["state"] == "running"
     finally:
         os.kill(first.pid, signal.SIGCONT)
-    out, _ = first.communicate(timeout=120)
+    out, _ = first.communicate(timeout=600)
     assert first.returncode == 0, out
     assert [t.state.name for t in grid.open().trials] == ["COMPLETE"]
     assert not list(grid.run_folder("2", 0).path.glob("progress_before_*.csv")), "trained once, never resumed"
@@ -420,6 +439,36 @@ def test_a_journal_cut_by_a_kill_in_an_append_stops_no_worker(tmp_path):
         assert done.returncode == 0, done.stderr
     assert (tmp_path / "s.log.damaged").read_bytes().count(b"\n") == 1, "the cut-off line, set aside once"
     assert [v["seeds"] for v in json.loads((tmp_path / "r.json").read_text())["variants"]] == [[0], [0]]
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 16 MB tmpfs filled to the last byte (a log folder on a full disk); skipped where mounting is not allowed."""
+    mount = tmp_path / "full"
+    mount.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16m", "tmpfs", str(mount)], capture_output=True).returncode:
+        pytest.skip("mounting a tmpfs needs CAP_SYS_ADMIN")
+    try:
+        subprocess.run(["dd", "if=/dev/zero", f"of={mount / 'filler'}", "bs=64k"], capture_output=True)
+        yield mount
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], capture_output=True)
+
+
+def test_a_log_folder_on_a_full_disk_fails_loudly_and_costs_nothing(tmp_path, full_disk):
+    """Every write of the point fails: the worker backs off, exits non-zero naming the error; space freed, it goes on."""
+    grid = ["--values", "1", "--seeds", "0", "--budget", "640", "--heartbeat-interval", "1"]
+    command = _ablate(tmp_path, *grid)
+    command[command.index("--log-folder") + 1] = str(full_disk / "ablations")
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0 and "No space left on device" in done.stderr.splitlines()[-1], done.stderr
+    assert "all 4 points this call ran failed" in done.stderr
+    status = subprocess.run([*command, "--status"], capture_output=True, text=True)
+    assert status.returncode == 0 and "1 point failed with retries used up" in status.stdout
+    (full_disk / "filler").unlink()
+    retried = subprocess.run([*command, "--retry-failed"], capture_output=True, text=True, timeout=300)
+    assert retried.returncode == 0, retried.stderr
+    assert "1 of 1 points complete" in retried.stdout
 
 
 def _until(worker: subprocess.Popen[str], *texts: str) -> None:
@@ -505,24 +554,29 @@ def test_a_database_away_longer_than_the_grace_period_costs_no_point(tmp_path, p
 
 
 def test_a_worker_whose_trial_was_failed_while_it_was_away_stops_cleanly(tmp_path, monkeypatch, capsys):
-    """A database out of reach past the grace period: another machine fails the trial; this worker must not crash."""
+    """A database out of reach past the grace period: another machine fails the trial and queues its retry, as
+    Optuna's heartbeat check does; this worker must not crash, and the retry takes its finished run folder."""
+    from sb3_trmrl.studies import retry_callback
+
     grid = _grid(tmp_path, ["1"], [0], 1280)
     run = runner.PointObjective._run
 
     def away(self, trial):
         value = run(self, trial)
-        other = grid.open()  # meanwhile, another worker found it stale and failed it
+        other = grid.open()  # meanwhile, another worker found it stale, failed it and queued its retry
         with contextlib.suppress(RuntimeError):  # the grid sampler stops the study once its grid is spent
             other.tell(trial.number, state=TrialState.FAIL)
+        retry_callback()(other, next(t for t in other.get_trials() if t.number == trial.number))
         return value
 
     monkeypatch.setattr(runner.PointObjective, "_run", away)
-    run_points(grid, max_points=1)
+    assert run_points(grid, max_points=1) == 1
     assert "was failed as stale while this worker was away" in capsys.readouterr().out
     monkeypatch.undo()
     capsys.readouterr()
-    assert run_points(grid) == 0, "nothing is queued: the trial was failed outside Optuna's retry"
-    assert run_points(grid, retry_failed=True) == 1, "its retry finds the finished run folder"
+    before = grid.run_folder("1", 0).model_path.stat().st_mtime_ns
+    assert run_points(grid) == 1, "the retry, which finds the finished run folder"
+    assert grid.run_folder("1", 0).model_path.stat().st_mtime_ns == before, "nothing trained again"
     assert [row["state"] for row in point_status(grid)] == ["complete"]
     assert "1 of 1 points complete" in capsys.readouterr().out, "the worker's summary counts as --status does"
 

@@ -81,3 +81,17 @@ def test_read_run_config(tmp_path):
     (tmp_path / "config.yml").write_text("- a list\n")
     with pytest.raises(ValueError, match=r"config.yml holds a list, not the mapping of a run's settings"):
         read_run_config(tmp_path)
+
+
+def test_a_lock_whose_holder_record_cannot_be_written_is_given_back(tmp_path, monkeypatch):
+    """A full disk: taking the lock fails with the disk's error, and leaves no lock behind that nobody can release."""
+    import sb3_trmrl.run_folders as run_folders
+
+    def disk_full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(run_folders.json, "dump", disk_full)
+    with pytest.raises(OSError, match="No space left"):
+        RunFolderLock(tmp_path / "run").try_acquire()
+    monkeypatch.undo()
+    assert RunFolderLock(tmp_path / "run").try_acquire()

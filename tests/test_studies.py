@@ -33,7 +33,7 @@ with WorkerLock(sys.argv[3]) as worker:
         print("running", flush=True)
         time.sleep(float(sys.argv[2]))
         return x
-    fail_dead_trials(study)
+    fail_dead_trials(study, sys.argv[3])
     study.optimize(objective, n_trials=1)
 """
 
@@ -64,7 +64,7 @@ def _check_retry(storage: str, workers: Path) -> None:
     worker.wait()
     (trial,) = optuna.load_study(study_name="s", storage=make_storage(storage)).trials
     assert trial.state == TrialState.RUNNING and trial.user_attrs["pid"] == worker.pid
-    assert trial.user_attrs["host"] == socket.gethostname() and worker_alive(trial) is False
+    assert trial.user_attrs["host"] == socket.gethostname() and worker_alive(trial, workers) is False
     subprocess.run([sys.executable, "-c", WORKER, storage, "0", str(workers)], check=True, capture_output=True)
     trials = optuna.load_study(study_name="s", storage=make_storage(storage)).trials
     assert [t.state for t in trials] == [TrialState.FAIL, TrialState.COMPLETE]
@@ -148,12 +148,21 @@ def test_a_suspended_worker_is_alive_and_a_killed_one_dead(tmp_path):
     os.kill(worker.pid, signal.SIGSTOP)
     time.sleep(1.0)
     (trial,) = optuna.load_study(study_name="s", storage=make_storage(storage)).trials
-    assert worker_alive(trial) is True
+    assert worker_alive(trial, tmp_path / "workers") is True
     os.kill(worker.pid, signal.SIGKILL)
     worker.wait()
-    assert worker_alive(trial) is False
-    unrecorded = optuna.trial.create_trial(state=TrialState.RUNNING)
-    assert worker_alive(unrecorded) is None, "a trial that records no worker lock: this machine cannot tell"
+    assert worker_alive(trial, tmp_path / "workers") is False
+
+
+def test_a_trial_without_its_own_worker_record_is_judged_by_its_age(tmp_path):
+    """A retry copies its dead predecessor's user attributes: its lock says nothing until the trial records its own."""
+    study = optuna.create_study(storage=make_storage(tmp_path / "s.log"))
+    copied = {"worker_lock": "vm-1-deadbeef.lock", "worker_trial": 7, "host": socket.gethostname()}
+    study.add_trial(optuna.trial.create_trial(state=TrialState.RUNNING, user_attrs=copied))
+    (trial,) = study.trials
+    assert worker_alive(trial, tmp_path, journal=True) is None, "young: its worker may not have recorded itself yet"
+    assert worker_alive(trial, tmp_path, journal=True, grace=-1.0) is False, "old, on a journal: nobody runs it"
+    assert worker_alive(trial, tmp_path, journal=False, grace=-1.0) is None, "on a database: the heartbeat decides"
 
 
 def _journal_with_trials(path: Path, n_trials: int) -> None:

@@ -208,6 +208,11 @@ class AblationStudy:
         return workers_folder(self.storage, self.log_folder)
 
     @property
+    def grace(self) -> float:
+        """Seconds a trial may run before it records its worker: twice the heartbeat interval."""
+        return 2.0 * self.heartbeat_interval
+
+    @property
     def journal(self) -> bool:
         """Whether the grid's storage is a journal file."""
         return str(self.storage).endswith(".log")

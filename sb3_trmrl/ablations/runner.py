@@ -19,13 +19,17 @@ from optuna.trial import FrozenTrial, TrialState
 
 from sb3_trmrl.ablations.grid import AblationStudy, point_trials
 from sb3_trmrl.ablations.results import PROGRESS_ATTR, RESULT_ATTR, PointResult, point_results
-from sb3_trmrl.studies import WorkerLock, fail_dead_trials, record_worker, retry_callback
+from sb3_trmrl.studies import WorkerLock, fail_dead_trials, record_worker, retry_callback, worker_alive
 
 __all__ = ["PointsFailedError", "requeue_failed", "run_points"]
 
 
 class PointsFailedError(RuntimeError):
-    """Every point a worker ran failed (after its retries): the worker exits non-zero with the last reason."""
+    """Points of the grid failed (after their retries): the worker exits non-zero with the reason."""
+
+
+class DuplicatePointError(RuntimeError):
+    """The sampler gave a trial a point that another live trial runs (two workers at one moment): it ends at once."""
 
 
 def _progress_callback(trial: optuna.Trial, every: int, total: int, prefix: str) -> Any:
@@ -61,12 +65,17 @@ class PointObjective:
     def __init__(self, grid: AblationStudy, worker: WorkerLock, device: str = "auto") -> None:
         self.grid, self.worker, self.device = grid, worker, device
         self.errors: list[str] = []
+        self.duplicates: list[int] = []  # the trials that found their point run by another live trial
         self.current: int | None = None  # the number of the trial this worker runs now
 
     def __call__(self, trial: optuna.Trial) -> float:
         self.current = trial.number
         try:
             return self._run(trial)
+        except DuplicatePointError as error:  # not a failure of the point: the trial ends, and is not retried
+            self.duplicates.append(trial.number)
+            print(f"{error}: trial {trial.number} ends", flush=True)
+            raise
         except Exception as error:  # Optuna fails the trial (catch=) and the callback queues its retry
             self.errors.append(f"{type(error).__name__}: {error}")
             raise
@@ -75,11 +84,18 @@ class PointObjective:
         from sb3_trmrl.points import meta_test_point, train_point
 
         grid = self.grid
+        record_worker(trial, None, self.worker)  # first: until then the trial's worker cannot be told alive
         label = trial.suggest_categorical("variant", grid.labels)
         seed = trial.suggest_categorical("seed", grid.seeds)
-        folder = grid.run_folder(label, seed)
-        record_worker(trial, folder.path, self.worker)
         name = f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}"
+        others = [t for t in point_trials(trial.study).get((label, seed), []) if t.state == TrialState.RUNNING]
+        if any(
+            t.number != trial.number and worker_alive(t, grid.workers_folder, grid.journal, grid.grace) is not False
+            for t in others
+        ):
+            raise DuplicatePointError(f"{name}: another live trial runs this point")
+        folder = grid.run_folder(label, seed)
+        trial.set_user_attr("run_folder", str(folder.path))
         elsewhere = point_results(grid, trial.study).get((label, seed)) if not folder.is_finished() else None
         if elsewhere is not None:  # finished by a worker with its own run folders
             print(f"{name}: finished on another machine, held-out meta-test {elsewhere.score():.4g} (stored)", flush=True)
@@ -111,13 +127,19 @@ class PointObjective:
 
 
 def _trial(study: optuna.Study, number: int) -> FrozenTrial:
-    return next(trial for trial in study.get_trials(deepcopy=False) if trial.number == number)
+    return next(trial for trial in study.get_trials(deepcopy=True) if trial.number == number)
 
 
-def _retry_failed(study: optuna.Study, trial: FrozenTrial) -> None:
-    """Queue again a point whose trial raised (as a dead worker's is queued again), at most three times."""
-    if trial.state == TrialState.FAIL:
-        retry_callback()(study, trial)
+class _RetryFailed:
+    """Optuna's callback: queue again a point whose trial raised (as a dead worker's), at most three times."""
+
+    def __init__(self, objective: PointObjective) -> None:
+        self.objective = objective
+
+    def __call__(self, study: optuna.Study, trial: FrozenTrial) -> None:
+        duplicate = self.objective.duplicates and self.objective.duplicates[-1] == trial.number
+        if trial.state == TrialState.FAIL and not duplicate:
+            retry_callback()(study, _trial(study, trial.number))
 
 
 def _run_one_point(grid: AblationStudy, study: optuna.Study, objective: PointObjective) -> bool:
@@ -127,8 +149,9 @@ def _run_one_point(grid: AblationStudy, study: optuna.Study, objective: PointObj
     :return: whether the point failed
     """
     before = len(objective.errors)
+    objective.current = None
     try:
-        study.optimize(objective, n_trials=1, catch=(Exception,), callbacks=[_retry_failed])
+        study.optimize(objective, n_trials=1, catch=(Exception,), callbacks=[_RetryFailed(objective)])
     except KeyboardInterrupt:  # Optuna fails the trial and skips its callbacks: queue it again, as a kill does
         if objective.current is not None and _trial(study, objective.current).state == TrialState.FAIL:
             retry_callback()(study, _trial(study, objective.current))
@@ -172,12 +195,9 @@ def requeue_failed(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, 
     :param study: its Optuna study
     :return: the points queued again
     """
-    queued = []
-    live = (TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)
-    for (label, seed), trials in point_trials(study).items():
-        if label not in grid.labels or seed not in grid.seeds or any(t.state in live for t in trials):
-            continue
-        last = trials[-1]
+    queued, trials = [], point_trials(study)
+    for label, seed in _failed_points(grid, study):
+        last = trials[label, seed][-1]
         system_attrs = {k: v for k, v in last.system_attrs.items() if k not in ("failed_trial", "retry_history")}
         user_attrs = {k: v for k, v in last.user_attrs.items() if k != PROGRESS_ATTR}
         study.add_trial(
@@ -224,7 +244,7 @@ def run_points(
             for label, seed in requeue_failed(grid, study):
                 print(f"ablate {grid.study} {grid.env_id}: {label}, seed {seed}: queued again", flush=True)
         while max_points is None or done < max_points:
-            fail_dead_trials(study, grid.journal)
+            fail_dead_trials(study, grid.workers_folder, grid.journal, grid.grace)
             queued, untried, running = _open_points(grid, study)
             if not queued and not untried:
                 if not (wait and running):
@@ -246,6 +266,27 @@ def run_points(
         f" {_open_points(grid, study)[2]} running elsewhere; this call ran {done}",
         flush=True,
     )
-    if done and len(objective.errors) >= done:
-        raise PointsFailedError(f"all {done} points this call ran failed; the last: {objective.errors[-1]}")
+    ran = done - len(objective.duplicates)
+    if ran and len(objective.errors) >= ran:
+        raise PointsFailedError(f"all {ran} points this call ran failed; the last: {objective.errors[-1]}")
+    failed = _failed_points(grid, study)
+    if failed:
+        last = f"; the last error here: {objective.errors[-1]}" if objective.errors else ""
+        names = ", ".join(f"{label}, seed {seed}" for label, seed in failed)
+        raise PointsFailedError(
+            f"{len(failed)} point{'s' * (len(failed) > 1)} failed with retries used up ({names}){last};"
+            " a call with --retry-failed queues them again"
+        )
     return done
+
+
+def _failed_points(grid: AblationStudy, study: optuna.Study) -> list[tuple[str, int]]:
+    """The grid's points whose retries are used up: one trial failed, none finished, runs or waits."""
+    live = (TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)
+    trials = point_trials(study)
+    return [
+        (label, seed)
+        for label in grid.labels
+        for seed in grid.seeds
+        if (label, seed) in trials and not any(t.state in live for t in trials[label, seed])
+    ]

@@ -44,7 +44,11 @@ def point_status(grid: AblationStudy) -> list[dict[str, Any]]:
             history = trials.get((label, seed), [])
             latest = max(history, key=lambda trial: (_STATE_RANK.get(trial.state, 0), trial.number), default=None)
             state = "untried" if latest is None else names.get(latest.state, "failed")
-            alive = worker_alive(latest, grid.journal) if latest is not None and latest.state == TrialState.RUNNING else None
+            alive = (
+                worker_alive(latest, grid.workers_folder, grid.journal, grid.grace)
+                if latest is not None and latest.state == TrialState.RUNNING
+                else None
+            )
             if alive is False:
                 state = "running, worker dead"
             result = finished.get((label, seed))
