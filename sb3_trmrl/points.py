@@ -10,6 +10,7 @@ checkpoint, or does nothing when it is finished; the ablation grid and ``benchma
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -75,11 +76,18 @@ class Point:
     policy_kwargs: Mapping[str, Any] = field(default_factory=dict)
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
 
+    @functools.cached_property
+    def _entry(self) -> dict[str, Any]:
+        """The config entry the point changes, read once."""
+        from sb3_trmrl.training import CONFIG_DIR, METHODS, load_hyperparams
+
+        return load_hyperparams(self.conf_file or CONFIG_DIR / METHODS[self.method][1], self.env_id)
+
     def overrides(self) -> dict[str, Any]:
         """What ``train`` replaces in the entry: ``params``, then the merged ``policy_kwargs`` and ``env_kwargs``."""
-        from sb3_trmrl.training import CONFIG_DIR, METHODS, evaluate_string, load_hyperparams
+        from sb3_trmrl.training import evaluate_string
 
-        entry = {**load_hyperparams(self.conf_file or CONFIG_DIR / METHODS[self.method][1], self.env_id), **self.params}
+        entry = {**self._entry, **self.params}
         overrides = dict(self.params)
         if self.policy_kwargs:
             overrides["policy_kwargs"] = {**(evaluate_string(entry.get("policy_kwargs")) or {}), **self.policy_kwargs}
@@ -89,16 +97,19 @@ class Point:
 
     def settings(self) -> dict[str, Any]:
         """The point's effective settings (:func:`effective_settings`), as its run's ``config.yml`` will hold them."""
-        from sb3_trmrl.training import CONFIG_DIR, METHODS, _fit_decay, load_hyperparams
+        from sb3_trmrl.training import METHODS, _fit_decay
 
-        algo, default_conf = METHODS[self.method]
-        entry = {**load_hyperparams(self.conf_file or CONFIG_DIR / default_conf, self.env_id), **self.overrides()}
-        config = {"env_id": self.env_id, "method": self.method, "algo": algo, "seed": self.seed}
+        entry = {**self._entry, **self.overrides()}
+        config = {"env_id": self.env_id, "method": self.method, "algo": METHODS[self.method][0], "seed": self.seed}
         return effective_settings({**config, "n_timesteps": self.budget, "hyperparams": _fit_decay(entry, self.budget)})
+
+    @functools.cached_property
+    def _digest(self) -> str:
+        return _digest(self.settings())
 
     def digest(self) -> str:
         """The first 12 hex digits of the SHA-256 of :meth:`settings`."""
-        return _digest(self.settings())
+        return self._digest
 
     def folder(self, root: str | os.PathLike) -> RunFolder:
         """
