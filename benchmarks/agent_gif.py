@@ -44,18 +44,16 @@ def main() -> None:
     path = agent_folder(ENV_ID, AGENTS_FOLDER) / f"{ENV_ID}.zip"
     run = Run.of_model(path)
     assert run is not None, f"{path} is not a shipped agent"
-    kwargs = run.meta_test_kwargs(path)
-    kwargs["env_kwargs"] = {**kwargs["env_kwargs"], "camera_name": "track"}  # the model's camera that follows the torso
+    spec = run.meta_test_spec(path, n_episodes=2)
+    spec = spec.replace(env_kwargs={**spec.env_kwargs, "camera_name": "track"})  # the model's camera that follows the torso
     summary = record_trial(
         run.load_model(path, "cpu"),
-        ENV_ID,
+        spec,
         args.output,
         task=args.task,
-        n_episodes=2,
         caption=velocity_caption,
         scale=args.scale,
         fps=args.fps,
-        **kwargs,
     )
     print(summary, f"{args.output.stat().st_size / 1e6:.2f} MB")
 

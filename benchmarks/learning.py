@@ -153,11 +153,9 @@ def _evaluate(
             result.features, result.feature_tasks = arrays["features"], arrays["feature_tasks"]
         return result
     path = folder / model if model is not None else None
-    protocol_kwargs = run.meta_test_kwargs(path)
-    protocol_kwargs["env_kwargs"] = {**protocol_kwargs["env_kwargs"], **(env_kwargs or {})}
-    loaded = run.load_model(path, device="cpu")
-    settings = META_TEST_PROTOCOLS[protocol].kwargs()
-    result = evaluate_meta(loaded, env_id, record_features=features, **settings, **protocol_kwargs)
+    spec = run.meta_test_spec(path, env_id=env_id, protocol=protocol)
+    spec = spec.replace(env_kwargs={**spec.env_kwargs, **(env_kwargs or {})})
+    result = evaluate_meta(run.load_model(path, device="cpu"), spec, record_features=features)
     cache.parent.mkdir(exist_ok=True)
     if features and result.features is not None and result.feature_tasks is not None:
         np.savez(cache.with_suffix(".npz"), features=result.features, feature_tasks=result.feature_tasks)

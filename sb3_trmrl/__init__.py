@@ -5,8 +5,9 @@ import sys
 
 from sb3_trmrl.callbacks import MetaEvalCallback
 from sb3_trmrl.envs import ENV_IDS, make_trial_env, register_envs, register_meta_task
-from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, MetaEvalResult, MetaTestProtocol, evaluate_meta
+from sb3_trmrl.evaluation import MetaEvalResult, evaluate_meta
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, TransitionLayout
+from sb3_trmrl.meta_tests import META_TEST_PROTOCOLS, MetaTestProtocol, MetaTestSpec
 from sb3_trmrl.policies import PRESETS, TrMRLPolicy, register_policy_alias
 from sb3_trmrl.tasks import ContinuousTaskSampler, DiscreteTaskSampler, ListTaskSampler, MetaTaskEnv, TaskSampler
 from sb3_trmrl.torch_layers import TrMRLExtractor
@@ -37,6 +38,7 @@ __all__ = [
     "MetaEvalResult",
     "MetaTaskEnv",
     "MetaTestProtocol",
+    "MetaTestSpec",
     "TaskSampler",
     "TrMRLExtractor",
     "TrMRLPolicy",

@@ -111,7 +111,7 @@ def load_agent(
     :return: the model and a one-env VecEnv
     :raises FileNotFoundError: naming the folder searched and the agents it holds
     """
-    from sb3_trmrl.evaluation import envs_for_model, make_eval_vec_env
+    from sb3_trmrl.evaluation import envs_for_model, tasks_vec_env
 
     path = agent_folder(env_id, folder, algo, exp_id) / f"{env_id}.zip"
     if not path.is_file():
@@ -121,6 +121,5 @@ def load_agent(
     if run is None:
         raise FileNotFoundError(f"{path.parent} has no {CONFIG_FILE}: not an agent folder that export_agent wrote")
     model = run.load_model(path, device)
-    kwargs = run.meta_test_kwargs(path)
-    env = make_eval_vec_env(env_id, 1, n_episodes, split, kwargs["env_kwargs"], kwargs["wrapper_class"])
-    return model, envs_for_model(model, env, kwargs["normalization"], f"agent {path}", "Run")
+    spec = run.meta_test_spec(path, env_id=env_id, n_tasks=1, n_episodes=n_episodes, split=split)
+    return model, envs_for_model(model, tasks_vec_env(spec), spec.normalization, f"agent {path}", "Run")

@@ -16,17 +16,16 @@ from stable_baselines3.common.utils import safe_mean
 from stable_baselines3.common.vec_env import unwrap_vec_normalize
 
 from sb3_trmrl.checkpoints import save_model_atomically, save_normalization_atomically
-from sb3_trmrl.evaluation import (
-    EVALUATION_OWNED_KEYS,
-    MetaEvalResult,
-    check_env_id,
-    evaluate_meta,
-    meta_eval_rank,
-    read_meta_eval_log,
-)
-from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int, check_seed
+from sb3_trmrl.evaluation import MetaEvalResult, evaluate_meta, meta_eval_rank, read_meta_eval_log
+from sb3_trmrl.meta_tests import EVALUATION_OWNED_KEYS, MetaTestProtocol, MetaTestSpec
+from sb3_trmrl.utils import check_positive_int
 
-__all__ = ["CheckpointAfterUpdateCallback", "MetaEvalCallback", "ProgressLineCallback", "check_max_time"]
+__all__ = ["CALLBACK_PROTOCOL", "CheckpointAfterUpdateCallback", "MetaEvalCallback", "ProgressLineCallback", "check_max_time"]
+
+#: what :class:`MetaEvalCallback` runs on an env id during training: few tasks and episodes, so that it stays cheap
+CALLBACK_PROTOCOL = MetaTestProtocol(
+    n_tasks=5, n_episodes=2, deterministic=True, description="the meta-eval callback's: 5 tasks x 2 episodes"
+)
 
 
 def check_max_time(max_time_s: float) -> float:
@@ -196,48 +195,56 @@ class MetaEvalCallback(BaseCallback):
     :func:`meta_eval_rank`: mean success, else mean return, over the trial's episodes, ties broken by the mean
     return) and append every result to ``log_path`` (JSON lines).
 
-    :param env_id: the ``TrMRL-*`` id to evaluate on
+    :param env_id: the ``TrMRL-*`` id to evaluate on, or the whole meta-test (:class:`~sb3_trmrl.meta_tests.MetaTestSpec`;
+        its normalisation is replaced by the training env's own at each evaluation)
     :param eval_freq: evaluate every ``eval_freq`` calls (each call is one step of every training env, as in
         SB3's ``EvalCallback``), counted from step 0 of the model, not of this ``learn`` call: a run resumed from a
         checkpoint keeps its schedule (SB3's ``EvalCallback`` restarts it)
-    :param n_tasks: tasks of ``split`` per evaluation (small keeps it cheap)
-    :param n_episodes: sequential episodes per task
-    :param split: task split
+    :param n_tasks: tasks of ``split`` per evaluation (small keeps it cheap; for an id, 5)
+    :param n_episodes: sequential episodes per task (for an id, 2)
+    :param split: task split (for an id, ``"test"``)
     :param env_kwargs: the training env kwargs (its trial settings ``split``, ``task_index`` and
         ``episodes_per_trial`` are replaced by the evaluation's)
     :param wrapper_class: the training observation wrapper (baselines), or None
     :param best_model_save_path: folder for ``best_model.zip`` (and ``best_model_vecnormalize.pkl``), or None
     :param log_path: JSON-lines file of all results, or None
-    :param deterministic: use the mean action
-    :param seed: evaluation seed
+    :param deterministic: use the mean action (for an id, True)
+    :param seed: evaluation seed (for an id, 0)
     :param verbose: 1 prints each result
     """
 
     def __init__(
         self,
-        env_id: str,
+        env_id: str | MetaTestSpec,
         eval_freq: int = 10_000,
-        n_tasks: int = 5,
-        n_episodes: int = 2,
-        split: str = "test",
+        n_tasks: int | None = None,
+        n_episodes: int | None = None,
+        split: str | None = None,
         env_kwargs: dict[str, Any] | None = None,
         wrapper_class: Callable[[gym.Env], gym.Env] | None = None,
         best_model_save_path: str | None = None,
         log_path: str | None = None,
-        deterministic: bool = True,
-        seed: int = 0,
+        deterministic: bool | None = None,
+        seed: int | None = None,
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
-        check_env_id(env_id)
-        self.env_id, self.eval_freq = env_id, check_positive_int("eval_freq", eval_freq)
-        self.n_tasks, self.n_episodes = check_positive_int("n_tasks", n_tasks), check_positive_int("n_episodes", n_episodes)
-        check_choice("split", split, SPLITS)
-        check_seed("seed", seed)
-        if not isinstance(env_kwargs or {}, dict):
+        if env_kwargs is not None and not isinstance(env_kwargs, dict):
             raise TypeError(f"env_kwargs must be a dict, got {env_kwargs!r}")
-        self.env_kwargs = {key: value for key, value in (env_kwargs or {}).items() if key not in EVALUATION_OWNED_KEYS}
-        self.split, self.wrapper_class, self.deterministic, self.seed = split, wrapper_class, deterministic, seed
+        self.spec = MetaTestSpec.of(
+            env_id,
+            default_protocol=CALLBACK_PROTOCOL,
+            n_tasks=n_tasks,
+            n_episodes=n_episodes,
+            deterministic=deterministic,
+            split=split,
+            seed=seed,
+            env_kwargs=None
+            if env_kwargs is None
+            else {key: value for key, value in env_kwargs.items() if key not in EVALUATION_OWNED_KEYS},
+            wrapper_class=wrapper_class,
+        )
+        self.eval_freq = check_positive_int("eval_freq", eval_freq)
         self.best_model_save_path, self.log_path = best_model_save_path, log_path
         self.best_rank = (-np.inf, -np.inf)
         self.last_result: MetaEvalResult | None = None
@@ -257,20 +264,9 @@ class MetaEvalCallback(BaseCallback):
 
     def evaluate(self) -> MetaEvalResult:
         """Evaluate now, log, and save the model if it is the best so far."""
-        result = evaluate_meta(
-            self.model,
-            self.env_id,
-            self.n_tasks,
-            self.n_episodes,
-            self.split,
-            self.deterministic,
-            self.seed,
-            self.env_kwargs,
-            normalization=unwrap_vec_normalize(self.training_env),
-            wrapper_class=self.wrapper_class,
-        )
+        result = evaluate_meta(self.model, self.spec, normalization=unwrap_vec_normalize(self.training_env))
         self.last_result = result
-        prefix = "meta_test" if self.split == "test" else "meta_train"
+        prefix = "meta_test" if self.spec.split == "test" else "meta_train"
         for k, value in enumerate(result.returns_per_episode):
             self.logger.record(f"{prefix}/return_ep{k + 1}", value)
         if result.success_per_episode is not None:

@@ -9,13 +9,16 @@ import sys
 import time
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from sb3_trmrl.arguments import OneLineParser, add_device_argument, duration, env_steps, key_values
 from sb3_trmrl.run_folders import META_TEST_FILE, RunFolder
 from sb3_trmrl.utils import SPLITS
+
+if TYPE_CHECKING:
+    from sb3_trmrl.meta_tests import MetaTestSpec
 
 __all__ = ["main"]
 
@@ -41,12 +44,13 @@ def _load_any(path: str, device: str) -> Any:
     raise ValueError(f"Could not load {path!r}: " + "; ".join(errors))
 
 
-def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
+def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, MetaTestSpec]:
     """
-    The model of ``args.model`` and the meta-test kwargs shared by ``evaluate`` and ``video``: the command's
-    protocol flags plus what the run folder says (env kwargs, observation wrapper, VecNormalize stats;
-    ``--vecnormalize`` wins); a zip outside a run folder gets none of the latter.
+    The model of ``args.model`` and the meta-test shared by ``evaluate`` and ``video``: the command's protocol
+    flags plus what the run folder says (env kwargs, observation wrapper, VecNormalize stats; ``--vecnormalize``
+    wins); a zip outside a run folder gets none of the latter.
     """
+    from sb3_trmrl.meta_tests import MetaTestProtocol, MetaTestSpec
     from sb3_trmrl.training import Run
 
     model_path = Path(args.model)
@@ -54,10 +58,11 @@ def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]
         raise FileNotFoundError(f"No model at {str(model_path)!r}")
     if args.vecnormalize and not Path(args.vecnormalize).exists():
         raise FileNotFoundError(f"No VecNormalize stats at {args.vecnormalize!r}")
+    protocol = MetaTestProtocol(args.n_tasks, args.n_episodes, not args.stochastic, getattr(args, "n_exploration_episodes", 0))
     run = Run.of_model(model_path)
     if run is None:
+        spec = MetaTestSpec(args.env_id, protocol, args.split, args.seed, normalization=args.vecnormalize)
         model = _load_any(str(model_path), args.device)
-        from_run: dict[str, Any] = {"env_kwargs": {}, "normalization": args.vecnormalize, "wrapper_class": None}
     else:
         trained_on, given = run.env_id.rpartition(":")[2], args.env_id.rpartition(":")[2]
         if trained_on != given:
@@ -71,18 +76,11 @@ def _load_for_evaluation(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]
                 " kwargs and normalisation stats",
                 stacklevel=1,
             )
-        model, from_run = run.load_model(model_path, args.device), run.meta_test_kwargs(model_path, args.vecnormalize)
-    return model, {
-        "n_tasks": args.n_tasks,
-        "n_episodes": args.n_episodes,
-        "split": args.split,
-        "deterministic": not args.stochastic,
-        **({"n_exploration_episodes": args.n_exploration_episodes} if "n_exploration_episodes" in args else {}),
-        "seed": args.seed,
-        "env_kwargs": {**from_run["env_kwargs"], **key_values(args.env_kwargs)},
-        "normalization": from_run["normalization"],
-        "wrapper_class": from_run["wrapper_class"],
-    }
+        spec = run.meta_test_spec(
+            model_path, args.vecnormalize, args.env_id, protocol=protocol, split=args.split, seed=args.seed
+        )
+        model = run.load_model(model_path, args.device)
+    return model, spec.replace(env_kwargs={**spec.env_kwargs, **key_values(args.env_kwargs)})
 
 
 def _apply_protocol(args: argparse.Namespace) -> None:
@@ -112,9 +110,9 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
 
     _apply_protocol(args)
     model_path = Path(args.model)
-    model, protocol = _load_for_evaluation(args)
+    model, spec = _load_for_evaluation(args)
     start = time.perf_counter()
-    result = evaluate_meta(model, args.env_id, record_features=args.features, **protocol)
+    result = evaluate_meta(model, spec, record_features=args.features)
     print(result.table())
     print(f"({time.perf_counter() - start:.1f} s)")
     default = META_TEST_FILE if args.protocol == "paper" else f"meta_test_{args.protocol}.json"  # plot reads the first
@@ -126,10 +124,10 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
 def _video(args: argparse.Namespace) -> dict[str, Any]:
     from sb3_trmrl.video import record_trial
 
-    model, protocol = _load_for_evaluation(args)
+    model, spec = _load_for_evaluation(args)
     name = f"trial_{args.split}_task{args.task}of{args.n_tasks}{'_stochastic' if args.stochastic else ''}.mp4"
     output = args.output or str(Path(args.model).parent / name)
-    summary = record_trial(model, args.env_id, output, task=args.task, fps=args.fps, **protocol)
+    summary = record_trial(model, spec, output, task=args.task, fps=args.fps)
     print(f"Task {summary['task']}: episode returns {summary['episode_returns']}")
     if summary["episode_successes"] is not None:
         print(f"successes {summary['episode_successes']}")
@@ -227,7 +225,7 @@ def _main_job(args: argparse.Namespace) -> None:
         meta_eval_freq=args.eval_freq,
     )
     print(f"Trained in {time.perf_counter() - start:.0f} s; run folder: {run.folder}")
-    result = evaluate_meta(model, args.env_id, record_features=True, **protocol.kwargs(), **run.meta_test_kwargs())
+    result = evaluate_meta(model, run.meta_test_spec(protocol=protocol), record_features=True)
     print(result.table())
     result.save(RunFolder(run.folder).meta_test_path)
     bound = memoryless_bound(args.env_id, run.eval_env_kwargs())

@@ -1,10 +1,9 @@
-"""The paper's meta-test protocol (held-out tasks × sequential episodes, frozen parameters) and its callback."""
+"""The meta-test itself (held-out tasks × sequential episodes, frozen parameters): its rollout and its result. What
+it runs on, :class:`~sb3_trmrl.meta_tests.MetaTestSpec`, lives in :mod:`sb3_trmrl.meta_tests` (importable from here too)."""
 
 from __future__ import annotations
 
 import copy
-import difflib
-import importlib
 import json
 import os
 from collections.abc import Callable, Iterator
@@ -19,7 +18,13 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
-from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int, check_seed
+from sb3_trmrl.meta_tests import (
+    EVALUATION_OWNED_KEYS,
+    META_TEST_PROTOCOLS,
+    MetaTestProtocol,
+    MetaTestSpec,
+    check_env_id,
+)
 
 __all__ = [
     "EVALUATION_OWNED_KEYS",
@@ -27,6 +32,7 @@ __all__ = [
     "META_TEST_PROTOCOLS",
     "MetaEvalResult",
     "MetaTestProtocol",
+    "MetaTestSpec",
     "check_env_id",
     "envs_for_model",
     "evaluate_meta",
@@ -36,77 +42,8 @@ __all__ = [
     "read_meta_eval_log",
     "spread_indices",
     "task_rollout",
+    "tasks_vec_env",
 ]
-
-
-#: the trial settings that a meta-test sets itself: a run's own values of them are dropped when it is evaluated
-EVALUATION_OWNED_KEYS = ("split", "task_index", "episodes_per_trial")
-
-
-def _check_exploration(n_exploration_episodes: int, n_episodes: int) -> None:
-    if not isinstance(n_exploration_episodes, int) or not 0 <= n_exploration_episodes < n_episodes:
-        raise ValueError(
-            f"n_exploration_episodes must be an int in [0, n_episodes={n_episodes}), got {n_exploration_episodes!r}"
-        )
-
-
-@dataclass(frozen=True)
-class MetaTestProtocol:
-    """
-    A named meta-test protocol: how many held-out tasks, how many sequential episodes per trial, which
-    actions, and which of those episodes count for the success rate (the paper's two are
-    :data:`META_TEST_PROTOCOLS`).
-
-    :param n_tasks: held-out tasks, one trial each
-    :param n_episodes: sequential episodes per trial
-    :param deterministic: mean actions (``False``: sampled from the policy)
-    :param n_exploration_episodes: leading episodes of each trial left out of
-        :meth:`MetaEvalResult.evaluation_success` (they still run; a policy with memory across the trial adapts
-        in them, TrMRL with ``memory="episode"`` does not)
-    :param description: where the protocol comes from, in words
-    """
-
-    n_tasks: int
-    n_episodes: int
-    deterministic: bool
-    n_exploration_episodes: int = 0
-    description: str = ""
-
-    def __post_init__(self) -> None:
-        check_positive_int("n_tasks", self.n_tasks)
-        check_positive_int("n_episodes", self.n_episodes)
-        _check_exploration(self.n_exploration_episodes, self.n_episodes)
-
-    def kwargs(self) -> dict[str, Any]:
-        """The keyword arguments of :func:`evaluate_meta` that this protocol sets."""
-        return {
-            "n_tasks": self.n_tasks,
-            "n_episodes": self.n_episodes,
-            "deterministic": self.deterministic,
-            "n_exploration_episodes": self.n_exploration_episodes,
-        }
-
-
-#: The paper's meta-tests (its experiments; the official code's ``OnlineMetaEvaluator`` and ``MetaEvaluator``).
-#: ``"paper"`` is its fast-adaptation test, :func:`evaluate_meta`'s default and this project's protocol
-#: everywhere; ``"paper_metaworld"`` is what the official code's MetaWorld ``MetaEvaluator`` runs (10 test tasks,
-#: 10 exploration then 10 evaluation episodes, sampled actions), under which the paper reports MetaWorld success.
-META_TEST_PROTOCOLS: dict[str, MetaTestProtocol] = {
-    "paper": MetaTestProtocol(
-        n_tasks=20,
-        n_episodes=6,
-        deterministic=True,
-        description="the paper's fast-adaptation test: 20 held-out tasks x 6 sequential episodes, mean actions",
-    ),
-    "paper_metaworld": MetaTestProtocol(
-        n_tasks=10,
-        n_episodes=20,
-        deterministic=False,
-        n_exploration_episodes=10,
-        description="the official code's MetaWorld MetaEvaluator: 10 held-out tasks, 10 exploration then 10 "
-        "evaluation episodes, sampled actions; success over the evaluation episodes",
-    ),
-}
 
 
 @dataclass
@@ -226,24 +163,6 @@ class MetaEvalResult:
         return "\n".join(lines)
 
 
-def check_env_id(env_id: str) -> None:
-    """
-    Raise a ``ValueError`` listing the TrMRL ids when ``env_id`` (``"id"`` or ``"module:id"``) is not registered.
-
-    :param env_id: the env id
-    """
-    if not isinstance(env_id, str):
-        raise TypeError(f"env_id must be a registered id (a string such as 'TrMRL-PointGoal-v0'), got {env_id!r}")
-    module, _, name = env_id.rpartition(":")
-    if module:  # gymnasium's "module:id" form imports the module first
-        importlib.import_module(module)
-    if name not in gym.registry:
-        trmrl_ids = sorted(name for name in gym.registry if name.startswith("TrMRL-"))
-        closest = difflib.get_close_matches(name, trmrl_ids, n=3, cutoff=0.5)
-        hint = f"did you mean {' or '.join(repr(match) for match in closest)}? " if closest else ""
-        raise ValueError(f"Unknown env id {env_id!r}; {hint}the registered TrMRL ids are {trmrl_ids!r}")
-
-
 def spread_indices(n_available: int, n_tasks: int) -> list[int]:
     """
     ``n_tasks`` task indices spread evenly over a list of ``n_available`` tasks (cycling when there are fewer).
@@ -278,14 +197,24 @@ def make_eval_vec_env(
     :param wrapper_class: wrapper applied to each env (a baseline's observation wrapper), or None
     :return: the vectorised envs
     """
-    check_env_id(env_id)
-    check_positive_int("n_tasks", n_tasks)
-    check_positive_int("n_episodes", n_episodes)
-    check_choice("split", split, SPLITS)
-    kwargs = dict(env_kwargs or {})
-    for owned in EVALUATION_OWNED_KEYS:
-        if owned in kwargs:
-            raise ValueError(f"evaluate_meta sets {owned!r} itself; got env_kwargs[{owned!r}]={kwargs[owned]!r}")
+    protocol = MetaTestProtocol(n_tasks, n_episodes, deterministic=True)
+    return tasks_vec_env(MetaTestSpec(env_id, protocol, split, env_kwargs=env_kwargs or {}, wrapper_class=wrapper_class))
+
+
+def tasks_vec_env(spec: MetaTestSpec) -> DummyVecEnv:
+    """
+    The envs of a meta-test, one per task (:func:`make_eval_vec_env`), without normalisation.
+
+    :param spec: the meta-test
+    :return: the vectorised envs
+    """
+    env_id, split, n_episodes, kwargs, wrapper_class = (
+        spec.env_id,
+        spec.split,
+        spec.n_episodes,
+        spec.env_kwargs,
+        spec.wrapper_class,
+    )
 
     def make(task_index: int | None) -> Callable[[], gym.Env]:
         def factory() -> gym.Env:
@@ -305,69 +234,87 @@ def make_eval_vec_env(
     finally:
         probe.close()
     tasks = sampler.tasks(split)
+    n_tasks = spec.n_tasks
     indices: list[int | None] = [None] * n_tasks if tasks is None else list(spread_indices(len(tasks), n_tasks))
     return DummyVecEnv([make(index) for index in indices])
 
 
 def evaluate_meta(
     model: BaseAlgorithm,
-    env_id: str,
-    n_tasks: int = 20,
-    n_episodes: int = 6,
-    split: str = "test",
-    deterministic: bool = True,
-    seed: int = 0,
+    env_id: str | MetaTestSpec,
+    n_tasks: int | None = None,
+    n_episodes: int | None = None,
+    split: str | None = None,
+    deterministic: bool | None = None,
+    seed: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
     normalization: VecNormalize | str | None = None,
     record_features: bool = False,
     wrapper_class: Callable[[gym.Env], gym.Env] | None = None,
-    n_exploration_episodes: int = 0,
+    n_exploration_episodes: int | None = None,
+    protocol: MetaTestProtocol | str | None = None,
 ) -> MetaEvalResult:
     """
     The paper's meta-test protocol: for each of ``n_tasks`` held-out tasks, one trial of ``n_episodes``
-    sequential episodes with frozen parameters (the paper's fast-adaptation test: 20 tasks × 6 episodes, deterministic). The
-    official code's MetaWorld protocol is ``**META_TEST_PROTOCOLS["paper_metaworld"].kwargs()``.
+    sequential episodes with frozen parameters (the paper's fast-adaptation test, ``protocol="paper"``: 20 tasks ×
+    6 episodes, deterministic; the official code's MetaWorld protocol is ``protocol="paper_metaworld"``).
+
+    Give a :class:`~sb3_trmrl.meta_tests.MetaTestSpec`, or an env id and the settings that differ from the paper's
+    protocol: the keywords change the spec's settings (None leaves one as the spec, or the paper's protocol for an
+    id, has it), and the whole is checked once before any env is built.
 
     Tasks run side by side in one ``DummyVecEnv`` (see :func:`make_eval_vec_env` for which tasks), so the
     policy sees one batch per step. Same seed → same numbers, stochastic actions included (they are drawn
     from a forked torch RNG seeded with ``seed``, which leaves the caller's RNG untouched).
 
     :param model: a trained SB3 model (TrMRLPolicy or a baseline whose observation space matches the env)
-    :param env_id: a ``TrMRL-*`` id
-    :param n_tasks: number of held-out tasks
-    :param n_episodes: sequential episodes per task
-    :param split: ``"test"`` (held-out tasks) or ``"train"``
-    :param deterministic: use the mean action
-    :param seed: seed of the envs (task k gets ``seed + k``)
+    :param env_id: a ``TrMRL-*`` id, or the meta-test's spec
+    :param n_tasks: number of held-out tasks (the paper's: 20)
+    :param n_episodes: sequential episodes per task (6)
+    :param split: ``"test"`` (held-out tasks, the default) or ``"train"``
+    :param deterministic: use the mean action (True)
+    :param seed: seed of the envs (task k gets ``seed + k``; 0)
     :param env_kwargs: extra env kwargs, e.g. ``{"velocity_range": (3, 4)}`` for HalfCheetahVel's OOD test
     :param normalization: the training ``VecNormalize`` (or a path to its saved stats), if the model used one
     :param record_features: also return the policy's features of each observation (TrMRL: the current token's
         transformer output, for the working-memory PCA; an MLP baseline's are its flattened input)
     :param wrapper_class: the observation wrapper the model was trained with (baselines), or None
     :param n_exploration_episodes: leading episodes of each trial that the result's
-        :meth:`~MetaEvalResult.evaluation_success` leaves out (they run all the same)
+        :meth:`~MetaEvalResult.evaluation_success` leaves out (they run all the same; 0)
+    :param protocol: a :class:`~sb3_trmrl.meta_tests.MetaTestProtocol` or the name of one of
+        :data:`~sb3_trmrl.meta_tests.META_TEST_PROTOCOLS`, before the keywords above change it
     :return: the per-episode and per-step results
     """
     if not isinstance(model, BaseAlgorithm):
         raise TypeError(f"model must be a trained SB3 model (PPO.load(path), say), got {model!r}")
-    if not isinstance(deterministic, bool | np.bool_):  # "no" would be truthy: mean actions, silently
-        raise TypeError(f"deterministic must be True (mean actions) or False (sampled), got {deterministic!r}")
-    _check_exploration(n_exploration_episodes, check_positive_int("n_episodes", n_episodes))  # before any env is built
-    check_seed("seed", seed)
-    tasks_env = make_eval_vec_env(env_id, n_tasks, n_episodes, split, env_kwargs, wrapper_class)
+    spec = MetaTestSpec.of(
+        env_id,
+        protocol=protocol,
+        n_tasks=n_tasks,
+        n_episodes=n_episodes,
+        deterministic=deterministic,
+        n_exploration_episodes=n_exploration_episodes,
+        split=split,
+        seed=seed,
+        env_kwargs=env_kwargs,
+        normalization=normalization,
+        wrapper_class=wrapper_class,
+    )
+    tasks_env = tasks_vec_env(spec)
     vec_env: VecEnv = tasks_env
     try:
-        vec_env = envs_for_model(model, tasks_env, normalization, f"{env_id!r} with env_kwargs={env_kwargs!r}", "Evaluate")
+        vec_env = envs_for_model(model, tasks_env, spec.normalization, spec.described(), "Evaluate")
     except BaseException:
         tasks_env.close()
         raise
     devices = [model.device.index or 0] if model.device.type == "cuda" else []
     with th.random.fork_rng(devices=devices):
-        th.manual_seed(seed)
-        result = _run_trials(model, vec_env, tasks_env, env_id, split, n_episodes, deterministic, seed, record_features)
-    result.deterministic, result.seed, result.n_exploration_episodes = deterministic, seed, n_exploration_episodes
+        th.manual_seed(spec.seed)
+        result = _run_trials(model, vec_env, tasks_env, spec, record_features)
+    result.deterministic, result.seed = spec.deterministic, spec.seed
+    result.n_exploration_episodes = spec.protocol.n_exploration_episodes
     # JSON-normal (tuples as lists, other non-JSON values as their repr), so that a saved result reloads as it was
-    result.env_kwargs = json.loads(json.dumps(env_kwargs, default=repr)) if env_kwargs else None
+    result.env_kwargs = json.loads(json.dumps(dict(spec.env_kwargs), default=repr)) if spec.env_kwargs else None
     return result
 
 
@@ -408,22 +355,14 @@ def task_rollout(
 
 
 def _run_trials(
-    model: BaseAlgorithm,
-    vec_env: VecEnv,
-    tasks_env: DummyVecEnv,
-    env_id: str,
-    split: str,
-    n_episodes: int,
-    deterministic: bool,
-    seed: int,
-    record_features: bool,
+    model: BaseAlgorithm, vec_env: VecEnv, tasks_env: DummyVecEnv, spec: MetaTestSpec, record_features: bool
 ) -> MetaEvalResult:
     n_tasks = vec_env.num_envs
     step_rewards: list[np.ndarray] = []
     final_infos: list[dict[str, Any]] = [{} for _ in range(n_tasks)]
     features, feature_tasks = [], []
     task_descriptions: list[dict[str, Any]] = []
-    for obs, rewards, dones, infos, active in task_rollout(model, vec_env, seed, deterministic):
+    for obs, rewards, dones, infos, active in task_rollout(model, vec_env, spec.seed, spec.deterministic):
         if not task_descriptions:  # the rollout's reset has run; no trial ends on its first step
             task_descriptions = [info["task"] for info in tasks_env.reset_infos]
         if record_features:
@@ -434,7 +373,14 @@ def _run_trials(
             final_infos[k] = infos[k]
     vec_env.close()
     return _summarise(
-        env_id, split, n_episodes, task_descriptions, final_infos, np.stack(step_rewards), features, feature_tasks
+        spec.env_id,
+        spec.split,
+        spec.n_episodes,
+        task_descriptions,
+        final_infos,
+        np.stack(step_rewards),
+        features,
+        feature_tasks,
     )
 
 

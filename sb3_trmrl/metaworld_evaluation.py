@@ -16,14 +16,16 @@ from __future__ import annotations
 import pickle
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, check_window_space
+from sb3_trmrl.meta_tests import MetaTestSpec
 from sb3_trmrl.utils import check_choice, check_positive_int, check_seed
 
-__all__ = ["METAWORLD_PROTOCOLS", "MetaWorldAgent", "evaluate_metaworld"]
+__all__ = ["METAWORLD_PROTOCOLS", "MetaWorldAgent", "evaluate_metaworld", "metaworld_name"]
 
 #: ``evaluation``: MetaWorld's multi-task evaluator on the test tasks; ``metalearning``: its meta-RL protocol
 #: (``metalearning_evaluation``: adaptation episodes on fixed goals, then evaluation episodes on the same goals)
@@ -96,12 +98,41 @@ class MetaWorldAgent:
         return actions
 
 
+def metaworld_name(spec: MetaTestSpec) -> str:
+    """
+    The MetaWorld benchmark name of a meta-test of a ``TrMRL-ML1-*`` or ``TrMRL-ML45-v0`` id: its ML1 task
+    (``"reach-v3"``), or ``"ML45"``.
+
+    :param spec: a meta-test on the test split, with no observation wrapper (MetaWorld's evaluator applies none)
+    :raises ValueError: for another env, split or wrapper
+    """
+    registered = gym.spec(spec.env_id).kwargs
+    env_class = str(registered.get("env_class", ""))
+    task_name = {**registered, **spec.env_kwargs}.get("task_name")
+    if env_class.endswith(":MetaWorldML45Env"):
+        name = "ML45"
+    elif env_class.endswith(":MetaWorldML1Env") and task_name:
+        name = str(task_name)
+    else:
+        raise ValueError(
+            f"MetaWorld's evaluator runs ML1 tasks and ML45: {spec.env_id!r} (env_class {env_class!r}, task_name "
+            f"{task_name!r}) is neither"
+        )
+    if spec.split != "test":
+        raise ValueError(f"MetaWorld's evaluator runs the test split only, got split={spec.split!r}")
+    if spec.wrapper_class is not None:
+        raise ValueError(
+            f"MetaWorld's evaluator builds its own envs: an observation wrapper cannot apply, got {spec.wrapper_class!r}"
+        )
+    return name
+
+
 def evaluate_metaworld(
     model: BaseAlgorithm,
-    name: str,
+    name: str | MetaTestSpec,
     num_episodes: int = 50,
     meta_batch_size: int | None = None,
-    seed: int = 0,
+    seed: int | None = None,
     normalization: VecNormalize | str | None = None,
     protocol: str = "evaluation",
     num_evals: int = 10,
@@ -112,10 +143,14 @@ def evaluate_metaworld(
     MetaWorld's evaluator on the held-out test tasks of ML1 ``name`` (e.g. ``"reach-v3"``) or ``"ML45"``.
 
     :param model: a model trained on ``TrMRL-ML1-*`` / ``TrMRL-ML45-v0`` (default ``benchmark_seed`` 0 = ``seed``)
-    :param name: an ML1 task name or ``"ML45"``
+    :param name: an ML1 task name or ``"ML45"``, or a :class:`~sb3_trmrl.meta_tests.MetaTestSpec` of a
+        ``TrMRL-ML1-*`` or ``TrMRL-ML45-v0`` id on its test split, which gives the task, the seed and the normalisation
+        (MetaWorld's evaluator builds its own test envs and runs its own protocol, ``protocol`` here: the spec's
+        protocol and window kwargs do not apply)
     :param num_episodes: episodes per test task class (``protocol="evaluation"``)
     :param meta_batch_size: number of envs (default: 10 for ML1, 5 for ML45; must divide into the classes)
-    :param seed: MetaWorld's benchmark and env seed (the goals of ``metaworld.ML1(name, seed)``)
+    :param seed: MetaWorld's benchmark and env seed (the goals of ``metaworld.ML1(name, seed)``; default: the spec's,
+        else 0)
     :param normalization: the training ``VecNormalize`` stats, if any
     :param protocol: one of :data:`METAWORLD_PROTOCOLS`
     :param num_evals: meta-evaluation rounds, each on newly sampled goals (``protocol="metalearning"``)
@@ -128,7 +163,11 @@ def evaluate_metaworld(
     from metaworld.evaluation import evaluation, metalearning_evaluation
 
     check_choice("protocol", protocol, METAWORLD_PROTOCOLS)
-    check_seed("seed", seed)
+    if isinstance(name, MetaTestSpec):
+        spec, name = name, metaworld_name(name)
+        seed = spec.seed if seed is None else seed
+        normalization = spec.normalization if normalization is None else normalization
+    seed = check_seed("seed", 0 if seed is None else seed)
     for key, value in [
         ("num_episodes", num_episodes),
         ("num_evals", num_evals),

@@ -200,7 +200,7 @@ def meta_test_point(folder: RunFolder, device: str = "auto") -> float:
     :param folder: a finished run folder
     :param device: torch device
     """
-    from sb3_trmrl.evaluation import META_TEST_PROTOCOLS, evaluate_meta
+    from sb3_trmrl.evaluation import evaluate_meta
     from sb3_trmrl.training import Run
 
     result = folder.meta_test()
@@ -211,7 +211,7 @@ def meta_test_point(folder: RunFolder, device: str = "auto") -> float:
             if result is None:
                 run = Run.from_folder(folder.path)
                 model = run.load_model(device=device)
-                result = evaluate_meta(model, run.env_id, **META_TEST_PROTOCOLS["paper"].kwargs(), **run.meta_test_kwargs())
+                result = evaluate_meta(model, run.meta_test_spec(protocol="paper"))
                 result.save(folder.meta_test_path)
         finally:
             lock.release()

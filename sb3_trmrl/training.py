@@ -42,7 +42,8 @@ from sb3_trmrl.checkpoints import (
     save_normalization_atomically,
     write_atomically,
 )
-from sb3_trmrl.evaluation import EVALUATION_OWNED_KEYS, META_EVAL_LOG, check_env_id
+from sb3_trmrl.evaluation import META_EVAL_LOG
+from sb3_trmrl.meta_tests import EVALUATION_OWNED_KEYS, MetaTestSpec, check_env_id
 from sb3_trmrl.run_folders import (
     CONFIG_FILE,
     MODEL_FILE,
@@ -257,23 +258,32 @@ class Run:
             raise ValueError(f"The run normalises observations but {stats} is missing")
         return None
 
-    def meta_test_kwargs(
-        self, model_path: str | os.PathLike | None = None, normalization: str | None = None
-    ) -> dict[str, Any]:
+    def meta_test_spec(
+        self,
+        model_path: str | os.PathLike | None = None,
+        normalization: str | None = None,
+        env_id: str | None = None,
+        **settings: Any,
+    ) -> MetaTestSpec:
         """
-        What :func:`~sb3_trmrl.evaluation.evaluate_meta` needs to meta-test a model of this run as it was trained:
-        the run's env kwargs (:meth:`eval_env_kwargs`), the VecNormalize stats saved with that model
-        (:meth:`normalization`) and the entry's ``env_wrapper`` (:meth:`wrapper_class`).
+        The meta-test of a model of this run as it was trained: the run's env kwargs (:meth:`eval_env_kwargs`), the
+        VecNormalize stats saved with that model (:meth:`normalization`) and the entry's ``env_wrapper``
+        (:meth:`wrapper_class`), under the paper's protocol, with ``settings`` changed
+        (:meth:`~sb3_trmrl.meta_tests.MetaTestSpec.replace`).
 
         :param model_path: ``model.zip`` (the default), ``best/best_model.zip`` or a checkpoint of this run
         :param normalization: VecNormalize stats to use instead of the model's own (then those need not exist)
-        :return: ``env_kwargs``, ``normalization`` and ``wrapper_class`` keyword arguments
+        :param env_id: the env to meta-test on (default: the run's)
+        :param settings: meta-test settings that differ (``protocol``, ``n_tasks``, ``seed``, ``env_kwargs``, ...)
+        :return: the spec
         """
-        return {
-            "env_kwargs": self.eval_env_kwargs(),
-            "normalization": normalization or self.normalization(model_path),
-            "wrapper_class": self.wrapper_class(),
-        }
+        spec = MetaTestSpec(
+            env_id or self.env_id,
+            env_kwargs=self.eval_env_kwargs(),
+            normalization=normalization or self.normalization(model_path),
+            wrapper_class=self.wrapper_class(),
+        )
+        return spec.replace(**settings)
 
     def wrapper_class(self) -> Callable[[gym.Env], gym.Env] | None:
         """The entry's ``env_wrapper``, parsed by the zoo's own ``get_wrapper_class``."""

@@ -15,10 +15,15 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
-from sb3_trmrl.evaluation import EVALUATION_OWNED_KEYS, check_env_id, envs_for_model, spread_indices, task_rollout
-from sb3_trmrl.utils import SPLITS, check_choice, check_positive_int, check_seed
+from sb3_trmrl.evaluation import envs_for_model, spread_indices, task_rollout
+from sb3_trmrl.meta_tests import MetaTestProtocol, MetaTestSpec
+from sb3_trmrl.utils import check_positive_int
 
-__all__ = ["record_trial"]
+__all__ = ["VIDEO_PROTOCOL", "record_trial"]
+
+#: what :func:`record_trial` replays on an env id: the paper's 20 tasks, 2 episodes (a short video that still shows
+#: the second episode)
+VIDEO_PROTOCOL = MetaTestProtocol(n_tasks=20, n_episodes=2, deterministic=True, description="a video's: 20 tasks x 2 episodes")
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 #: the shortest frame delay GIF viewers honour (browsers show shorter ones at 100 ms)
@@ -27,14 +32,14 @@ GIF_MIN_DELAY_S = 0.02
 
 def record_trial(
     model: BaseAlgorithm,
-    env_id: str,
+    env_id: str | MetaTestSpec,
     output: str | os.PathLike,
     task: int = 0,
-    n_tasks: int = 20,
-    n_episodes: int = 2,
-    split: str = "test",
-    deterministic: bool = True,
-    seed: int = 0,
+    n_tasks: int | None = None,
+    n_episodes: int | None = None,
+    split: str | None = None,
+    deterministic: bool | None = None,
+    seed: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
     normalization: VecNormalize | str | None = None,
     wrapper_class: Callable[[gym.Env], gym.Env] | None = None,
@@ -45,21 +50,23 @@ def record_trial(
     """
     Render the trial that :func:`sb3_trmrl.evaluate_meta` plays as its ``task``-th of ``n_tasks`` tasks (same
     task, same env seed ``seed + task``, frozen parameters and normalisation) to a video. With deterministic
-    actions its returns are that task's in ``evaluate_meta(model, env_id, n_tasks, n_episodes, split, seed=seed)``;
-    stochastic actions are seeded with ``seed`` (reproducible, but not the evaluation's draws).
+    actions its returns are that task's in ``evaluate_meta(model, spec)`` for the same spec; stochastic actions are
+    seeded with ``seed`` (reproducible, but not the evaluation's draws). The meta-test settings work as in
+    :func:`~sb3_trmrl.evaluation.evaluate_meta`: a spec, or an id under :data:`VIDEO_PROTOCOL`, changed by the
+    keywords given.
 
     MuJoCo and MetaWorld envs render through MuJoCo's OpenGL: set ``MUJOCO_GL`` (``egl`` on a GPU machine,
     ``osmesa`` for software rendering) on a headless machine.
 
     :param model: a trained model (as for :func:`sb3_trmrl.evaluate_meta`)
-    :param env_id: a ``TrMRL-*`` id
+    :param env_id: a ``TrMRL-*`` id, or the meta-test's spec
     :param output: ``.mp4`` or ``.gif`` (both need the ``video`` extra, part of ``mujoco`` and ``metaworld``)
     :param task: which of the evaluation's tasks, in ``[0, n_tasks)``
-    :param n_tasks: the number of tasks of the evaluation it replays (they are spread over the split's list)
-    :param n_episodes: episodes in the trial
-    :param split: ``"test"`` (held-out tasks) or ``"train"``
-    :param deterministic: use the mean action
-    :param seed: the evaluation's seed
+    :param n_tasks: the number of tasks of the evaluation it replays (they are spread over the split's list; 20)
+    :param n_episodes: episodes in the trial (2)
+    :param split: ``"test"`` (held-out tasks, the default) or ``"train"``
+    :param deterministic: use the mean action (True)
+    :param seed: the evaluation's seed (0)
     :param env_kwargs: extra env kwargs (e.g. ``{"velocity_range": (3, 4)}``)
     :param normalization: the training ``VecNormalize`` (or the path of its stats), if the model used one
     :param wrapper_class: the observation wrapper the model was trained with (baselines), or None
@@ -75,13 +82,24 @@ def record_trial(
     except ImportError as error:
         raise ImportError("Videos need imageio: pip install 'sb3_trmrl[video]'") from error
 
-    check_env_id(env_id)
-    check_positive_int("n_tasks", n_tasks)
-    check_positive_int("n_episodes", n_episodes)
-    check_choice("split", split, SPLITS)
-    check_seed("seed", seed)
-    if not isinstance(task, int | np.integer) or not 0 <= task < n_tasks:
-        raise ValueError(f"task must be an int in [0, {n_tasks}) (n_tasks={n_tasks}), got {task!r}")
+    spec = MetaTestSpec.of(
+        env_id,
+        default_protocol=VIDEO_PROTOCOL,
+        n_tasks=n_tasks,
+        n_episodes=n_episodes,
+        deterministic=deterministic,
+        split=split,
+        seed=seed,
+        env_kwargs=env_kwargs,
+        normalization=normalization,
+        wrapper_class=wrapper_class,
+    )
+    if "render_mode" in spec.env_kwargs:
+        raise ValueError(
+            f"record_trial sets 'render_mode' itself; got env_kwargs['render_mode']={spec.env_kwargs['render_mode']!r}"
+        )
+    if not isinstance(task, int | np.integer) or not 0 <= task < spec.n_tasks:
+        raise ValueError(f"task must be an int in [0, {spec.n_tasks}) (n_tasks={spec.n_tasks}), got {task!r}")
     if fps is not None:
         check_positive_int("fps", fps)
     if not 0 < scale <= 1:
@@ -91,25 +109,24 @@ def record_trial(
         raise ValueError(f"Video output must end in one of {VIDEO_SUFFIXES}, got {str(path)!r}")
     if path.suffix.lower() == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
         raise ImportError(f"An .mp4 needs imageio-ffmpeg: pip install 'sb3_trmrl[video]', or write a .gif; got {str(path)!r}")
-    for owned in (*EVALUATION_OWNED_KEYS, "render_mode"):
-        if owned in (env_kwargs or {}):
-            raise ValueError(f"record_trial sets {owned!r} itself; got env_kwargs[{owned!r}]={env_kwargs[owned]!r}")  # type: ignore[index]
-
-    env: gym.Env = gym.make(env_id, render_mode="rgb_array", split=split, episodes_per_trial=n_episodes, **(env_kwargs or {}))
+    env: gym.Env = gym.make(
+        spec.env_id, render_mode="rgb_array", split=spec.split, episodes_per_trial=spec.n_episodes, **spec.env_kwargs
+    )
+    wrapper_class = spec.wrapper_class
     vec_env: VecEnv = DummyVecEnv([lambda: env if wrapper_class is None else wrapper_class(env)])
     try:
-        tasks = env.get_wrapper_attr("task_sampler").tasks(split)
+        tasks = env.get_wrapper_attr("task_sampler").tasks(spec.split)
         if tasks is not None:  # a finite list: the evaluation's task_index for its `task`-th env
-            env.set_wrapper_attr("task_index", spread_indices(len(tasks), n_tasks)[task])
-        vec_env = envs_for_model(model, vec_env, normalization, repr(env_id), "Record")
+            env.set_wrapper_attr("task_index", spread_indices(len(tasks), spec.n_tasks)[task])
+        vec_env = envs_for_model(model, vec_env, spec.normalization, spec.described(), "Record")
         rate = fps or int(env.metadata.get("render_fps") or 30)
         stride = math.ceil(GIF_MIN_DELAY_S * rate) if path.suffix.lower() == ".gif" else 1
         path.parent.mkdir(parents=True, exist_ok=True)
         timing = {"fps": rate} if path.suffix.lower() == ".mp4" else {"duration": 1000 * stride / rate, "loop": 0}
         devices = [model.device.index or 0] if model.device.type == "cuda" else []
         with imageio.get_writer(path, **timing) as writer, th.random.fork_rng(devices=devices):  # type: ignore[arg-type]
-            th.manual_seed(seed)
-            summary = _play(model, vec_env, env, writer, stride, deterministic, seed + task, caption, scale)
+            th.manual_seed(spec.seed)
+            summary = _play(model, vec_env, env, writer, stride, spec.deterministic, spec.seed + task, caption, scale)
     finally:
         vec_env.close()
     return {"output": str(path), **summary}

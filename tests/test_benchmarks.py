@@ -17,6 +17,8 @@ import numpy as np
 import pytest
 import yaml
 
+from sb3_trmrl.meta_tests import MetaTestSpec
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -195,8 +197,8 @@ def test_best_model_is_evaluated_with_its_own_stats(
     (folder / "best" / "best_model_vecnormalize.pkl").write_text("best")
     seen: list[tuple[str, str]] = []
 
-    def evaluate_meta(model: str, env_id: str, **kwargs: object) -> SimpleNamespace:
-        seen.append((model, str(kwargs["normalization"])))
+    def evaluate_meta(model: str, spec: MetaTestSpec, **kwargs: object) -> SimpleNamespace:
+        seen.append((model, str(spec.normalization)))
         return SimpleNamespace(features=None, feature_tasks=None, to_dict=lambda: {"model": model})
 
     monkeypatch.setattr(learning, "evaluate_meta", evaluate_meta)
@@ -222,9 +224,9 @@ def test_metaworld_rows_get_the_papers_metaworld_protocol(
     _model_zip(folder / "model.zip", 2000)
     seen: list[dict[str, object]] = []
 
-    def evaluate_meta(model: str, env_id: str, **kwargs: object) -> MetaEvalResult:
-        seen.append(kwargs)
-        n_episodes = int(kwargs["n_episodes"])  # type: ignore[call-overload]
+    def evaluate_meta(model: str, spec: MetaTestSpec, **kwargs: object) -> MetaEvalResult:
+        seen.append(spec.protocol.kwargs())
+        env_id, n_episodes = spec.env_id, spec.n_episodes
         success = [0.0] * 10 + [1.0] * (n_episodes - 10) if n_episodes > 10 else [0.5] * n_episodes
         return MetaEvalResult(
             env_id,
@@ -237,7 +239,7 @@ def test_metaworld_rows_get_the_papers_metaworld_protocol(
             [0.0] * n_episodes,
             [],
             [],
-            n_exploration_episodes=int(kwargs["n_exploration_episodes"]),  # type: ignore[call-overload]
+            n_exploration_episodes=spec.protocol.n_exploration_episodes,
         )
 
     monkeypatch.setattr(learning, "evaluate_meta", evaluate_meta)
@@ -530,8 +532,8 @@ def test_checkpoint_curve_validates_on_the_train_split(tiny_cheetah_run: Path, m
     module = _script("checkpoint_curve")
     seen: list[str] = []
 
-    def fake_evaluate_meta(model, env_id, *, split, **kwargs):  # type: ignore[no-untyped-def]
-        seen.append(split)
+    def fake_evaluate_meta(model, spec, **kwargs):  # type: ignore[no-untyped-def]
+        seen.append(spec.split)
         return SimpleNamespace(returns_per_episode=[1.0], success_per_episode=None)
 
     monkeypatch.setattr(module, "evaluate_meta", fake_evaluate_meta)

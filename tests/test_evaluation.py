@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
 import json
 
 import numpy as np
@@ -16,6 +15,7 @@ from sb3_trmrl.evaluation import (
     META_TEST_PROTOCOLS,
     MetaEvalResult,
     MetaTestProtocol,
+    MetaTestSpec,
     evaluate_meta,
 )
 
@@ -119,10 +119,7 @@ def test_protocol_presets_are_the_papers():
         "deterministic": True,
         "n_exploration_episodes": 0,
     }  # the paper's fast-adaptation test
-    defaults = inspect.signature(evaluate_meta).parameters
-    assert {key: defaults[key].default for key in META_TEST_PROTOCOLS["paper"].kwargs()} == (
-        META_TEST_PROTOCOLS["paper"].kwargs()
-    )  # evaluate_meta's defaults are the "paper" preset, spelled out in its signature for help()
+    assert MetaTestSpec(ENV_ID).protocol == META_TEST_PROTOCOLS["paper"]  # evaluate_meta's default, on an id
     assert META_TEST_PROTOCOLS["paper_metaworld"].kwargs() == {
         "n_tasks": 10,
         "n_episodes": 20,
@@ -193,4 +190,4 @@ def test_bad_normalization_stats_are_named(model, tmp_path):
     with pytest.raises(ValueError, match="were saved for another observation space"):
         evaluate_meta(model, ENV_ID, normalization=str(tmp_path / "other.pkl"), **kwargs)
     with pytest.raises(ValueError, match="does not match"):  # the model's space is checked first, not the stats'
-        evaluate_meta(model, ENV_ID, env_kwargs={"n_transitions": 3}, normalization=str(tmp_path / "missing.pkl"))
+        evaluate_meta(model, ENV_ID, env_kwargs={"n_transitions": 3}, normalization=str(tmp_path / "other.pkl"))

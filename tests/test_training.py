@@ -249,17 +249,21 @@ def test_evaluate_best_model_uses_its_stats(tmp_path):
     assert run.normalization(best) == str(run.folder / "best" / "best_model_vecnormalize.pkl")
     checkpoint = run.folder / "checkpoints" / "rl_model_80_steps.zip"
     assert run.normalization(checkpoint).endswith("rl_model_vecnormalize_80_steps.pkl")
-    assert run.meta_test_kwargs(checkpoint) == {
-        "env_kwargs": run.eval_env_kwargs(),
-        "normalization": run.normalization(checkpoint),
-        "wrapper_class": None,
-    }
+    spec = run.meta_test_spec(checkpoint, n_tasks=3)
+    assert (spec.env_id, dict(spec.env_kwargs), spec.normalization, spec.wrapper_class) == (
+        run.env_id,
+        run.eval_env_kwargs(),
+        run.normalization(checkpoint),
+        None,
+    )
+    assert (spec.n_tasks, spec.n_episodes, spec.deterministic) == (3, 6, True)  # the paper's protocol, n_tasks changed
     (run.folder / "best" / "best_model_vecnormalize.pkl").unlink()
     with pytest.raises(ValueError, match="normalises observations but"):
         run.normalization(best)
     with pytest.raises(ValueError, match="normalises observations but"):
-        run.meta_test_kwargs(best)
-    assert run.meta_test_kwargs(best, normalization="other.pkl")["normalization"] == "other.pkl"  # given stats win
+        run.meta_test_spec(best)
+    other = run.normalization(checkpoint)
+    assert run.meta_test_spec(best, normalization=other).normalization == other  # given stats win
     # the CLI: a model whose own stats are gone evaluates with --vecnormalize, and fails without it
     evaluate = ["evaluate", str(best), ENV_ID, "--n-tasks", "1", "--n-episodes", "1", "--output", str(tmp_path / "e.json")]
     with pytest.raises(SystemExit, match=r"best_model_vecnormalize\.pkl is missing"):

@@ -68,15 +68,8 @@ def evaluate_checkpoints(
     rows = []
     for steps, path in steps_and_paths:
         start = time.perf_counter()
-        result = evaluate_meta(
-            run.load_model(path, device="cpu"),
-            run.env_id,
-            n_tasks=n_tasks,
-            n_episodes=n_episodes,
-            split=split,
-            seed=seed,
-            **run.meta_test_kwargs(path),
-        )
+        spec = run.meta_test_spec(path, n_tasks=n_tasks, n_episodes=n_episodes, split=split, seed=seed)
+        result = evaluate_meta(run.load_model(path, device="cpu"), spec)
         row = {
             "steps": steps,
             "returns_per_episode": result.returns_per_episode,

@@ -77,7 +77,7 @@ def run_differences(folder: Path, n_tasks: int, eval_seeds: int) -> dict[str, An
     model = run.load_model(device="cpu")
     trials: list[list[list[float]]] = []
     for index in range(eval_seeds):
-        result = evaluate_meta(model, run.env_id, n_tasks=n_tasks, seed=index * SEED_STRIDE, **run.meta_test_kwargs())
+        result = evaluate_meta(model, run.meta_test_spec(n_tasks=n_tasks, seed=index * SEED_STRIDE))
         trials.append([task["returns"] for task in result.per_task])
     returns = np.array(trials, dtype=np.float64)
     return {

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from sb3_trmrl.arguments import key_values
-from sb3_trmrl.evaluation import frozen_normalization, make_eval_vec_env, task_rollout
+from sb3_trmrl.evaluation import frozen_normalization, task_rollout, tasks_vec_env
 from sb3_trmrl.plots import pyplot, save_with_side_legend
 from sb3_trmrl.training import Run
 
@@ -40,12 +40,9 @@ def velocity_tracking(folder: Path, n_tasks: int, env_kwargs: dict[str, Any], se
         least-squares slope and intercept of velocity on v*, the mean absolute error and the top speed
     """
     run = Run.from_folder(folder)
-    protocol = run.meta_test_kwargs()
-    tasks_env = make_eval_vec_env(
-        run.env_id, n_tasks, 1, "test", {**protocol["env_kwargs"], **env_kwargs}, protocol["wrapper_class"]
-    )
-    stats = protocol["normalization"]
-    vec_env = frozen_normalization(stats, tasks_env) if stats is not None else tasks_env
+    spec = run.meta_test_spec(n_tasks=n_tasks, n_episodes=1)
+    tasks_env = tasks_vec_env(spec.replace(env_kwargs={**spec.env_kwargs, **env_kwargs}))
+    vec_env = frozen_normalization(spec.normalization, tasks_env) if spec.normalization is not None else tasks_env
     goals = np.zeros(n_tasks)
     velocities: list[list[float]] = [[] for _ in range(n_tasks)]
     for _, _, _, infos, active in task_rollout(run.load_model(device="cpu"), vec_env, seed):
