@@ -615,3 +615,50 @@ def test_closest_approach_measures_the_model_it_is_given(tmp_path: Path) -> None
     hand, puck = np.array(final["final_hand"][0]), np.array(final["final_object"][0])
     assert final["final_hand_to_object_m"][0] == pytest.approx(float(np.linalg.norm(hand - puck)))
     assert final["final_m"][0] == pytest.approx(float(np.linalg.norm(puck - np.array(final["goal"][0]))), abs=1e-6)
+
+
+def _ablation_piece(seeds: dict[str, list[int]], steps: list[int], offset: float) -> dict[str, Any]:
+    """An ablation report of the T-Fixup study with linear curves and meta-tests ``offset`` + the seed."""
+    return {
+        "study": "tfixup",
+        "env_id": "TrMRL-PointGoal-v0",
+        "budget_steps": 100,
+        "metric": "m",
+        "references": {"bound": -10.0},
+        "command": f"piece {offset}",
+        "machine": {"threads": 1},
+        "variants": [
+            {
+                "label": label,
+                "params": {"policy_kwargs": {"tfixup": label == "tfixup"}},
+                "seeds": list(label_seeds),
+                "steps": steps,
+                "curves": [[float(step) for step in steps] for _ in label_seeds],
+                "final": [offset + seed for seed in label_seeds],
+                "end_of_training": [offset + seed for seed in label_seeds],
+                "train_seconds": [1.0 for _ in label_seeds],
+            }
+            for label, label_seeds in seeds.items()
+        ],
+    }
+
+
+def test_merged_ablation_reports_join_the_seeds_and_recompute_the_statistics() -> None:
+    module = _script("merge_ablation_reports")
+    old = _ablation_piece({"tfixup": [0, 1], "post_ln": [0, 1], "none": [0, 1]}, [10, 55, 100], 0.0)
+    new = _ablation_piece({"tfixup": [2, 3, 4], "post_ln": [2, 3, 4]}, [20, 60, 100], 10.0)
+    merged = module.add_statistics(module.merge([old, new], ["old.json", "new.json"]))
+    tfixup = next(variant for variant in merged["variants"] if variant["label"] == "tfixup")
+    assert tfixup["seeds"] == [0, 1, 2, 3, 4] and tfixup["final"] == [0.0, 1.0, 12.0, 13.0, 14.0]
+    assert tfixup["steps"] == [10, 55, 100] and tfixup["curves"][2] == [20.0, 55.0, 100.0]  # onto the first grid
+    pair = next(row for row in merged["comparisons"] if (row["a"], row["b"], row["measure"]) == ("tfixup", "post_ln", "final"))
+    assert (pair["n_a"], pair["n_b"]) == (5, 5)  # the statistics are over every seed of both pieces
+    assert [piece["file"] for piece in merged["pieces"]] == ["old.json", "new.json"]
+    with pytest.raises(ValueError, match=r"new\.json: variant 'tfixup' seeds \[0\] are in an earlier piece too"):
+        module.merge([old, _ablation_piece({"tfixup": [0]}, [10, 100], 0.0)], ["old.json", "new.json"])
+    other = _ablation_piece({"tfixup": [5]}, [10, 100], 0.0)
+    other["variants"][0]["params"] = {"policy_kwargs": {"tfixup": False}}
+    with pytest.raises(ValueError, match=r"new\.json: variant 'tfixup' has params"):
+        module.merge([old, other], ["old.json", "new.json"])
+    with pytest.raises(ValueError, match=r"new\.json: budget_steps 200 differs from old\.json's 100"):
+        module.merge([old, {**other, "budget_steps": 200}], ["old.json", "new.json"])
