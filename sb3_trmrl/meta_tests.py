@@ -160,6 +160,11 @@ class MetaTestSpec:
         if self.wrapper_class is not None and not callable(self.wrapper_class):
             raise TypeError(f"wrapper_class must be a gym.Wrapper class (or another callable), got {self.wrapper_class!r}")
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickled (and deep-copied) through its constructor: the read-only env kwargs travel as a dict."""
+        fields = (self.env_id, self.protocol, self.split, self.seed, dict(self.env_kwargs))
+        return type(self), (*fields, self.normalization, self.wrapper_class)
+
     @property
     def n_tasks(self) -> int:
         """The protocol's number of held-out tasks."""

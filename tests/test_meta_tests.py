@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import pickle
 
 import pytest
 from stable_baselines3 import PPO
@@ -25,6 +27,7 @@ def test_a_spec_is_frozen_and_keeps_a_read_only_copy_of_its_env_kwargs():
         spec.env_kwargs["n_transitions"] = 3  # type: ignore[index]
     with pytest.raises(dataclasses.FrozenInstanceError):
         spec.seed = 1  # type: ignore[misc]
+    assert pickle.loads(pickle.dumps(spec)) == spec == copy.deepcopy(spec)  # e.g. sent to a worker process
 
 
 def test_replace_changes_the_spec_and_its_protocol_and_checks_again():
