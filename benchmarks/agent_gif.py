@@ -14,6 +14,7 @@ import argparse
 from pathlib import Path
 
 import gymnasium as gym
+import numpy as np
 
 from sb3_trmrl.agents import AGENTS_FOLDER, agent_folder
 from sb3_trmrl.training import Run
@@ -24,10 +25,15 @@ ENV_ID = "TrMRL-HalfCheetahVel-v0"
 EPISODE_STEPS = 200
 
 
+#: (trial step, forward velocity) of every filmed frame, for the summary the script prints
+VELOCITIES: list[tuple[int, float]] = []
+
+
 def velocity_caption(env: gym.Env, step: int) -> str:
     """The target velocity, the cheetah's forward velocity now, and where in the trial the frame is."""
     cheetah = env.unwrapped
     target, velocity = cheetah._goal_velocity, float(cheetah.data.qvel[0])  # type: ignore[attr-defined]
+    VELOCITIES.append((step, velocity))
     episode, t = divmod(step, EPISODE_STEPS)
     return f"target {target:.2f} m/s   velocity {velocity:+.2f} m/s\nepisode {episode + 1} of 2, step {t + 1}"
 
@@ -56,6 +62,15 @@ def main() -> None:
         fps=args.fps,
     )
     print(summary, f"{args.output.stat().st_size / 1e6:.2f} MB")
+    for episode in range(2):
+        filmed = [(step % EPISODE_STEPS, v) for step, v in VELOCITIES if step // EPISODE_STEPS == episode]
+        first = next((t + 1 for t, v in filmed if v >= 1.0), None)
+        settled = [v for t, v in filmed if t >= 20]
+        print(
+            f"episode {episode + 1}: first filmed step at >= 1.0 m/s: {first}; velocity over steps 21-200: "
+            f"{min(settled):.2f} to {max(settled):.2f} m/s (5th-95th percentile "
+            f"{np.percentile(settled, 5):.2f} to {np.percentile(settled, 95):.2f}), mean {np.mean(settled):.2f}"
+        )
 
 
 if __name__ == "__main__":

@@ -13,9 +13,9 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from sb3_trmrl.evaluation import envs_for_model, spread_indices, task_rollout
+from sb3_trmrl.evaluation import envs_for_model, task_rollout, tasks_vec_env
 from sb3_trmrl.meta_tests import MetaTestProtocol, MetaTestSpec
 from sb3_trmrl.utils import check_positive_int
 
@@ -48,12 +48,13 @@ def record_trial(
     scale: float = 1.0,
 ) -> dict[str, Any]:
     """
-    Render the trial that :func:`sb3_trmrl.evaluate_meta` plays as its ``task``-th of ``n_tasks`` tasks (same
-    task, same env seed ``seed + task``, frozen parameters and normalisation) to a video. With deterministic
-    actions its returns are that task's in ``evaluate_meta(model, spec)`` for the same spec; stochastic actions are
-    seeded with ``seed`` (reproducible, but not the evaluation's draws). The meta-test settings work as in
-    :func:`~sb3_trmrl.evaluation.evaluate_meta`: a spec, or an id under :data:`VIDEO_PROTOCOL`, changed by the
-    keywords given.
+    Render the trial that :func:`sb3_trmrl.evaluate_meta` plays as its ``task``-th of ``n_tasks`` tasks to a video:
+    the meta-test itself runs (all ``n_tasks`` envs side by side, the same seeds, the same action draws), and the
+    ``task``-th env is filmed, so the returns are that task's in ``evaluate_meta(model, spec)``, stochastic actions
+    included. (A trial played alone would differ on chaotic dynamics: the policy's outputs for a batch of one and a
+    batch of 20 differ by float rounding, ~4e-7 on the HalfCheetahVel agent, which MuJoCo amplifies over a trial.)
+    The meta-test settings work as in :func:`~sb3_trmrl.evaluation.evaluate_meta`: a spec, or an id under
+    :data:`VIDEO_PROTOCOL`, changed by the keywords given.
 
     MuJoCo and MetaWorld envs render through MuJoCo's OpenGL: set ``MUJOCO_GL`` (``egl`` on a GPU machine,
     ``osmesa`` for software rendering) on a headless machine.
@@ -109,16 +110,11 @@ def record_trial(
         raise ValueError(f"Video output must end in one of {VIDEO_SUFFIXES}, got {str(path)!r}")
     if path.suffix.lower() == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
         raise ImportError(f"An .mp4 needs imageio-ffmpeg: pip install 'sb3_trmrl[video]', or write a .gif; got {str(path)!r}")
-    env: gym.Env = gym.make(
-        spec.env_id, render_mode="rgb_array", split=spec.split, episodes_per_trial=spec.n_episodes, **spec.env_kwargs
-    )
-    wrapper_class = spec.wrapper_class
-    vec_env: VecEnv = DummyVecEnv([lambda: env if wrapper_class is None else wrapper_class(env)])
+    tasks_env = tasks_vec_env(spec.replace(env_kwargs={**spec.env_kwargs, "render_mode": "rgb_array"}))
+    env: gym.Env = tasks_env.envs[task]
+    vec_env: VecEnv = tasks_env
     try:
-        tasks = env.get_wrapper_attr("task_sampler").tasks(spec.split)
-        if tasks is not None:  # a finite list: the evaluation's task_index for its `task`-th env
-            env.set_wrapper_attr("task_index", spread_indices(len(tasks), spec.n_tasks)[task])
-        vec_env = envs_for_model(model, vec_env, spec.normalization, spec.described(), "Record")
+        vec_env = envs_for_model(model, tasks_env, spec.normalization, spec.described(), "Record")
         rate = fps or int(env.metadata.get("render_fps") or 30)
         stride = math.ceil(GIF_MIN_DELAY_S * rate) if path.suffix.lower() == ".gif" else 1
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -126,7 +122,7 @@ def record_trial(
         devices = [model.device.index or 0] if model.device.type == "cuda" else []
         with imageio.get_writer(path, **timing) as writer, th.random.fork_rng(devices=devices):  # type: ignore[arg-type]
             th.manual_seed(spec.seed)
-            summary = _play(model, vec_env, env, writer, stride, spec.deterministic, spec.seed + task, caption, scale)
+            summary = _play(model, vec_env, task, writer, stride, spec, caption, scale)
     finally:
         vec_env.close()
     return {"output": str(path), **summary}
@@ -135,30 +131,32 @@ def record_trial(
 def _play(
     model: BaseAlgorithm,
     vec_env: VecEnv,
-    env: gym.Env,
+    task: int,
     writer: Any,
     stride: int,
-    deterministic: bool,
-    seed: int,
+    spec: MetaTestSpec,
     caption: Callable[[gym.Env, int], str] | None = None,
     scale: float = 1.0,
 ) -> dict[str, Any]:
     """
-    Play one trial with the meta-test's own rollout (:func:`~sb3_trmrl.evaluation.task_rollout`), appending every
-    ``stride``-th rendered frame; the trial's last frame is lost to the reset.
+    Play the meta-test's trials with its own rollout (:func:`~sb3_trmrl.evaluation.task_rollout`), appending every
+    ``stride``-th rendered frame of the ``task``-th env until its trial ends; the trial's last frame is lost to the
+    reset.
     """
-    written = [0]
+    env = vec_env.unwrapped.envs[task]  # type: ignore[attr-defined]
+    written, filming = [0], [True]
 
     def render(step: int) -> None:
-        if step % stride == 0:
+        if filming[0] and step % stride == 0:
             writer.append_data(_captioned(_frame(env), caption(env, step) if caption else None, scale))
             written[0] += 1
 
     info: dict[str, Any] = {}
-    for _, _, _, infos, _ in task_rollout(model, vec_env, seed, deterministic, before_step=render):
-        info = infos[0]
+    for _, _, dones, infos, active in task_rollout(model, vec_env, spec.seed, spec.deterministic, before_step=render):
+        if active[task] and dones[task]:
+            info, filming[0] = infos[task], False
     return {
-        "task": info.get("task"),  # the last step's info: this trial's task (the VecEnv resets after it)
+        "task": info.get("task"),  # the trial's last step's info: its task (the VecEnv resets after it)
         "episode_returns": info.get("episode_returns"),
         "episode_successes": info.get("episode_successes"),
         "frames": written[0],

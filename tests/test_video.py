@@ -33,6 +33,13 @@ def test_video_plays_the_evaluated_trial(model, tmp_path, suffix, task):
     assert frames[0].shape[:2] == (96, 96)
 
 
+def test_video_plays_the_evaluated_trial_with_its_sampled_actions(model, tmp_path):
+    # The meta-test itself runs (all its tasks in one batch), so sampled actions are its draws too.
+    scored = evaluate_meta(model, ENV_ID, n_tasks=4, n_episodes=2, deterministic=False, seed=5).per_task[2]
+    summary = record_trial(model, ENV_ID, tmp_path / "trial.gif", task=2, n_tasks=4, deterministic=False, seed=5)
+    np.testing.assert_allclose(summary["episode_returns"], scored["returns"])
+
+
 def test_gif_frame_delay_is_one_viewers_honour(model, tmp_path):
     # At 100 fps a GIF keeps every 2nd frame, each shown 20 ms: the video's speed stays right.
     summary = record_trial(model, ENV_ID, tmp_path / "fast.gif", n_episodes=1, fps=100)
