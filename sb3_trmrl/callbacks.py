@@ -3,6 +3,7 @@ periodic meta-evaluation and progress lines for logs."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import time
@@ -204,7 +205,7 @@ class MetaEvalCallback(BaseCallback):
     :param n_episodes: sequential episodes per task (for an id, 2)
     :param split: task split (for an id, ``"test"``)
     :param env_kwargs: the training env kwargs (its trial settings ``split``, ``task_index`` and
-        ``episodes_per_trial`` are replaced by the evaluation's)
+        ``episodes_per_trial`` are replaced by the evaluation's; None, or only those: the spec's)
     :param wrapper_class: the training observation wrapper (baselines), or None
     :param best_model_save_path: folder for ``best_model.zip`` (and ``best_model_vecnormalize.pkl``), or None
     :param log_path: JSON-lines file of all results, or None
@@ -239,11 +240,10 @@ class MetaEvalCallback(BaseCallback):
             deterministic=deterministic,
             split=split,
             seed=seed,
-            env_kwargs=None
-            if env_kwargs is None
-            else {key: value for key, value in env_kwargs.items() if key not in EVALUATION_OWNED_KEYS},
+            env_kwargs={key: value for key, value in (env_kwargs or {}).items() if key not in EVALUATION_OWNED_KEYS} or None,
             wrapper_class=wrapper_class,
         )
+        self.spec = dataclasses.replace(self.spec, normalization=None)  # each evaluation's is the training env's own
         self.eval_freq = check_positive_int("eval_freq", eval_freq)
         self.best_model_save_path, self.log_path = best_model_save_path, log_path
         self.best_rank = (-np.inf, -np.inf)

@@ -71,7 +71,8 @@ class MetaTestProtocol:
         if not isinstance(self.deterministic, bool | np.bool_):  # "no" would be truthy: mean actions, silently
             raise TypeError(f"deterministic must be True (mean actions) or False (sampled), got {self.deterministic!r}")
         exploration = self.n_exploration_episodes
-        if not isinstance(exploration, int) or not 0 <= exploration < self.n_episodes:
+        valid = isinstance(exploration, int | np.integer) and not isinstance(exploration, bool | np.bool_)
+        if not valid or not 0 <= exploration < self.n_episodes:
             raise ValueError(
                 f"n_exploration_episodes must be an int in [0, n_episodes={self.n_episodes}), got {exploration!r}"
             )
@@ -184,7 +185,7 @@ class MetaTestSpec:
         """
         This spec with some settings changed, checked again: its own fields, and the protocol's (``n_tasks``,
         ``n_episodes``, ``deterministic``, ``n_exploration_episodes``, applied after a new ``protocol``). A value
-        of None leaves the setting as it is.
+        of None leaves the setting as it is (``dataclasses.replace(spec, normalization=None)`` clears one).
 
         :param changes: the settings to change
         :return: the new spec

@@ -25,7 +25,7 @@ from sb3_trmrl.layout import MASK_KEY, TRANSITIONS_KEY, check_window_space
 from sb3_trmrl.meta_tests import MetaTestSpec
 from sb3_trmrl.utils import check_choice, check_positive_int, check_seed
 
-__all__ = ["METAWORLD_PROTOCOLS", "MetaWorldAgent", "evaluate_metaworld", "metaworld_name"]
+__all__ = ["METAWORLD_PROTOCOLS", "MetaWorldAgent", "evaluate_metaworld", "metaworld_benchmark"]
 
 #: ``evaluation``: MetaWorld's multi-task evaluator on the test tasks; ``metalearning``: its meta-RL protocol
 #: (``metalearning_evaluation``: adaptation episodes on fixed goals, then evaluation episodes on the same goals)
@@ -98,17 +98,19 @@ class MetaWorldAgent:
         return actions
 
 
-def metaworld_name(spec: MetaTestSpec) -> str:
+def metaworld_benchmark(spec: MetaTestSpec) -> tuple[str, int]:
     """
-    The MetaWorld benchmark name of a meta-test of a ``TrMRL-ML1-*`` or ``TrMRL-ML45-v0`` id: its ML1 task
-    (``"reach-v3"``), or ``"ML45"``.
+    The MetaWorld benchmark of a meta-test of a ``TrMRL-ML1-*`` or ``TrMRL-ML45-v0`` id: its ML1 task (``"reach-v3"``)
+    or ``"ML45"``, and the env's ``benchmark_seed`` (which fixes its train and test goals: MetaWorld's seed).
 
     :param spec: a meta-test on the test split, with no observation wrapper (MetaWorld's evaluator applies none)
+    :return: the name and the benchmark seed
     :raises ValueError: for another env, split or wrapper
     """
-    registered = gym.spec(spec.env_id).kwargs
+    registered = gym.spec(spec.env_id.rpartition(":")[2]).kwargs
     env_class = str(registered.get("env_class", ""))
-    task_name = {**registered, **spec.env_kwargs}.get("task_name")
+    in_effect = {**registered, **spec.env_kwargs}
+    task_name = in_effect.get("task_name")
     if env_class.endswith(":MetaWorldML45Env"):
         name = "ML45"
     elif env_class.endswith(":MetaWorldML1Env") and task_name:
@@ -124,7 +126,7 @@ def metaworld_name(spec: MetaTestSpec) -> str:
         raise ValueError(
             f"MetaWorld's evaluator builds its own envs: an observation wrapper cannot apply, got {spec.wrapper_class!r}"
         )
-    return name
+    return name, int(in_effect.get("benchmark_seed", 0))
 
 
 def evaluate_metaworld(
@@ -144,13 +146,14 @@ def evaluate_metaworld(
 
     :param model: a model trained on ``TrMRL-ML1-*`` / ``TrMRL-ML45-v0`` (default ``benchmark_seed`` 0 = ``seed``)
     :param name: an ML1 task name or ``"ML45"``, or a :class:`~sb3_trmrl.meta_tests.MetaTestSpec` of a
-        ``TrMRL-ML1-*`` or ``TrMRL-ML45-v0`` id on its test split, which gives the task, the seed and the normalisation
-        (MetaWorld's evaluator builds its own test envs and runs its own protocol, ``protocol`` here: the spec's
-        protocol and window kwargs do not apply)
+        ``TrMRL-ML1-*`` or ``TrMRL-ML45-v0`` id on its test split, which gives the task, the benchmark seed (the env's
+        ``benchmark_seed``, whose goals the model was meta-tested on) and the normalisation (MetaWorld's evaluator
+        builds its own test envs and runs its own protocol, ``protocol`` here: the spec's protocol, seed and window
+        kwargs do not apply)
     :param num_episodes: episodes per test task class (``protocol="evaluation"``)
     :param meta_batch_size: number of envs (default: 10 for ML1, 5 for ML45; must divide into the classes)
-    :param seed: MetaWorld's benchmark and env seed (the goals of ``metaworld.ML1(name, seed)``; default: the spec's,
-        else 0)
+    :param seed: MetaWorld's benchmark and env seed (the goals of ``metaworld.ML1(name, seed)``; default: a spec's
+        env's ``benchmark_seed``, else 0)
     :param normalization: the training ``VecNormalize`` stats, if any
     :param protocol: one of :data:`METAWORLD_PROTOCOLS`
     :param num_evals: meta-evaluation rounds, each on newly sampled goals (``protocol="metalearning"``)
@@ -164,8 +167,9 @@ def evaluate_metaworld(
 
     check_choice("protocol", protocol, METAWORLD_PROTOCOLS)
     if isinstance(name, MetaTestSpec):
-        spec, name = name, metaworld_name(name)
-        seed = spec.seed if seed is None else seed
+        spec = name
+        name, benchmark_seed = metaworld_benchmark(spec)
+        seed = benchmark_seed if seed is None else seed
         normalization = spec.normalization if normalization is None else normalization
     seed = check_seed("seed", 0 if seed is None else seed)
     for key, value in [

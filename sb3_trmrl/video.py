@@ -74,7 +74,8 @@ def record_trial(
     :param fps: frames per second (default: the env's ``render_fps``; a GIF keeps every k-th frame when its
         delay would be under 20 ms)
     :param caption: ``caption(env, step)`` -> a text written on the frame of the trial's step ``step`` (e.g. the
-        target and the achieved velocity, from ``env.unwrapped``), or None
+        target and the achieved velocity, from ``env.unwrapped``; ``env`` is the filmed task's env as the meta-test
+        builds it, ``wrapper_class`` included), or None
     :param scale: the frames' size, a fraction of the rendered size (a GIF for a web page: 0.5)
     :return: ``{"output", "task", "episode_returns", "episode_successes", "frames"}`` (frames written)
     """

@@ -12,7 +12,7 @@ from stable_baselines3 import PPO
 from sb3_trmrl.callbacks import CALLBACK_PROTOCOL, MetaEvalCallback
 from sb3_trmrl.evaluation import evaluate_meta
 from sb3_trmrl.meta_tests import META_TEST_PROTOCOLS, MetaTestProtocol, MetaTestSpec
-from sb3_trmrl.metaworld_evaluation import metaworld_name
+from sb3_trmrl.metaworld_evaluation import metaworld_benchmark
 from sb3_trmrl.video import VIDEO_PROTOCOL, record_trial
 
 ENV_ID = "TrMRL-PointGoal-v0"
@@ -95,17 +95,24 @@ def test_the_callback_and_the_video_take_a_spec(small_model: PPO, tmp_path):
     assert MetaEvalCallback(ENV_ID, env_kwargs={"episodes_per_trial": 9, "n_transitions": 5}).spec.env_kwargs == {
         "n_transitions": 5
     }  # a training env's trial settings are the evaluation's own
+    stats = tmp_path / "stats.pkl"
+    stats.write_bytes(b"")
+    given = MetaTestSpec(ENV_ID, normalization=str(stats), env_kwargs={"n_transitions": 5})
+    kept = MetaEvalCallback(given, env_kwargs={"episodes_per_trial": 9}).spec
+    assert kept.normalization is None  # the training env's own stats, looked up at each evaluation, or none
+    assert kept.env_kwargs == {"n_transitions": 5}  # training kwargs that are all the meta-test's own change nothing
     scored = evaluate_meta(small_model, spec).per_task[1]
     summary = record_trial(small_model, spec, tmp_path / "trial.gif", task=1)
     assert summary["episode_returns"] == pytest.approx(scored["returns"])
     assert VIDEO_PROTOCOL.n_episodes == 2 and record_trial(small_model, ENV_ID, tmp_path / "id.gif")["frames"] > 0
 
 
-def test_metaworld_name_of_a_spec():
-    assert metaworld_name(MetaTestSpec("TrMRL-ML1-Reach-Fresh-v0")) == "reach-v3"
-    assert metaworld_name(MetaTestSpec("TrMRL-ML1-v0", env_kwargs={"task_name": "push-v3"})) == "push-v3"
-    assert metaworld_name(MetaTestSpec("TrMRL-ML45-v0")) == "ML45"
+def test_metaworld_benchmark_of_a_spec():
+    assert metaworld_benchmark(MetaTestSpec("TrMRL-ML1-Reach-Fresh-v0", seed=5)) == ("reach-v3", 0)  # not the env seed
+    pushed = MetaTestSpec("sb3_trmrl:TrMRL-ML1-v0", env_kwargs={"task_name": "push-v3", "benchmark_seed": 2})
+    assert metaworld_benchmark(pushed) == ("push-v3", 2)  # the goals the model's env had
+    assert metaworld_benchmark(MetaTestSpec("TrMRL-ML45-v0")) == ("ML45", 0)
     with pytest.raises(ValueError, match="MetaWorld's evaluator runs ML1 tasks and ML45: 'TrMRL-PointGoal-v0'"):
-        metaworld_name(MetaTestSpec(ENV_ID))
+        metaworld_benchmark(MetaTestSpec(ENV_ID))
     with pytest.raises(ValueError, match="runs the test split only, got split='train'"):
-        metaworld_name(MetaTestSpec("TrMRL-ML45-v0", split="train"))
+        metaworld_benchmark(MetaTestSpec("TrMRL-ML45-v0", split="train"))
