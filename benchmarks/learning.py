@@ -64,7 +64,8 @@ from sb3_trmrl.evaluation import (
     meta_eval_rank,
     read_meta_eval_log,
 )
-from sb3_trmrl.metaworld_evaluation import evaluate_metaworld
+from sb3_trmrl.meta_tests import MetaTestSpec
+from sb3_trmrl.metaworld_evaluation import evaluate_metaworld, metaworld_benchmark
 from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
 from sb3_trmrl.points import Point, train_point
 from sb3_trmrl.run_folders import RunFolder
@@ -198,12 +199,7 @@ def _metaworld_name(env_id: str, run: Run) -> str | None:
         return None
     if run.wrapper_class() is not None or run.algo != "ppo" or run.eval_env_kwargs().get("memory", "episode") != "episode":
         return None
-    if env_id == "TrMRL-ML45-v0":
-        return "ML45"
-    kwargs = run.env_kwargs_in_effect()
-    if "task_name" not in kwargs:
-        raise ValueError(f"Run {run.folder} of {env_id!r} has no task_name in its env_kwargs")
-    return str(kwargs["task_name"])
+    return metaworld_benchmark(MetaTestSpec(env_id, env_kwargs=run.eval_env_kwargs()))[0]
 
 
 def _evaluate_metaworld(folder: Path, env_id: str, model: Path | None = None) -> dict[str, Any] | None:
@@ -222,7 +218,7 @@ def _evaluate_metaworld(folder: Path, env_id: str, model: Path | None = None) ->
         return dict(json.loads(cache.read_text())["result"])
     path = folder / model if model is not None else None
     loaded = run.load_model(path, device="cpu")
-    result = evaluate_metaworld(loaded, name, num_episodes=50, normalization=run.normalization(path))
+    result = evaluate_metaworld(loaded, run.meta_test_spec(path, env_id=env_id), num_episodes=50)
     summary = {"name": name, "num_episodes": 50, "mean_success_rate": float(result["mean_success_rate"])}
     summary["mean_return"] = float(result["mean_return"])
     cache.parent.mkdir(exist_ok=True)
