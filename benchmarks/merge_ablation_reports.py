@@ -5,7 +5,9 @@ statistics computed afresh over all the seeds (``sb3_trmrl.ablations.reports.add
 A study is often measured in pieces: two seeds on one grid whose journal is gone, more seeds later on a grid of
 their own. Each piece's per-seed values are kept as measured; the curves of later pieces are interpolated onto
 the first piece's grid of env steps. A variant's params must agree across the pieces that hold it, and a
-(variant, seed) pair may appear only once. The merged report lists every piece's command and machine.
+(variant, seed) pair may appear only once: ``FILE#tfixup=5`` takes only seed 5 of variant ``tfixup`` from a piece
+(``#tfixup=5,6+post_ln=3`` several), e.g. a point of a larger grid that another piece does not hold. The merged
+report lists every piece's command and machine.
 
 Usage:
   python benchmarks/merge_ablation_reports.py benchmarks/results/ablations/tfixup_halfcheetahvel_seeds0_1.json \\
@@ -30,6 +32,32 @@ from sb3_trmrl.ablations.reports import add_statistics, write_report
 SHARED = ("study", "env_id", "budget_steps")
 #: per-seed lists of a variant, joined in seed order of the pieces
 PER_SEED = ("seeds", "final", "end_of_training", "train_seconds")
+
+
+def select(piece: dict[str, Any], selection: str) -> dict[str, Any]:
+    """
+    The piece with only the selected seeds of the selected variants (``tfixup=5,6+post_ln=3``).
+
+    :raises ValueError: for a selection that names a variant or seed the piece does not hold
+    """
+    wanted: dict[str, list[int]] = {}
+    for part in selection.split("+"):
+        label, _, seeds = part.partition("=")
+        wanted[label] = [int(seed) for seed in seeds.split(",") if seed]
+    variants = []
+    for entry in piece["variants"]:
+        if entry["label"] not in wanted:
+            continue
+        missing = sorted(set(wanted[entry["label"]]) - set(entry["seeds"]))
+        if missing:
+            raise ValueError(f"variant {entry['label']!r} has no seeds {missing!r} (it has {entry['seeds']!r})")
+        keep = [index for index, seed in enumerate(entry["seeds"]) if seed in wanted[entry["label"]]]
+        chosen = {key: [entry[key][index] for index in keep] for key in (*PER_SEED, "curves") if entry.get(key)}
+        variants.append({**entry, **chosen})
+    unknown = sorted(set(wanted) - {entry["label"] for entry in variants})
+    if unknown:
+        raise ValueError(f"no variants {unknown!r} in the piece")
+    return {**piece, "variants": variants}
 
 
 def merge(pieces: list[dict[str, Any]], names: list[str]) -> dict[str, Any]:
@@ -83,12 +111,18 @@ def merge(pieces: list[dict[str, Any]], names: list[str]) -> dict[str, Any]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("reports", nargs="+", type=Path, help="the pieces, first the one whose step grid is kept")
+    parser.add_argument(
+        "reports", nargs="+", help="the pieces (FILE or FILE#label=seed,...), first the one whose step grid is kept"
+    )
     parser.add_argument("--output", type=Path, required=True, help="the merged report JSON (its PNG beside it)")
     args = parser.parse_args()
-    pieces = [json.loads(path.read_text()) for path in args.reports]
     try:
-        result = add_statistics(merge(pieces, [str(path) for path in args.reports]))
+        pieces = []
+        for name in args.reports:
+            path, _, selection = name.partition("#")
+            piece = json.loads(Path(path).read_text())
+            pieces.append(select(piece, selection) if selection else piece)
+        result = add_statistics(merge(pieces, args.reports))
     except ValueError as error:
         sys.exit(f"merge_ablation_reports: {error}")
     write_report(result, args.output)

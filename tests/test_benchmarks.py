@@ -660,5 +660,12 @@ def test_merged_ablation_reports_join_the_seeds_and_recompute_the_statistics() -
     other["variants"][0]["params"] = {"policy_kwargs": {"tfixup": False}}
     with pytest.raises(ValueError, match=r"new\.json: variant 'tfixup' has params"):
         module.merge([old, other], ["old.json", "new.json"])
+    larger = _ablation_piece({"tfixup": [2, 5], "post_ln": [2]}, [10, 55, 100], 20.0)
+    taken = module.merge([old, module.select(larger, "tfixup=5")], ["old.json", "larger.json#tfixup=5"])
+    assert next((v["label"], v["seeds"], v["final"]) for v in taken["variants"]) == ("tfixup", [0, 1, 5], [0.0, 1.0, 25.0])
+    with pytest.raises(ValueError, match=r"variant 'tfixup' has no seeds \[7\] \(it has \[2, 5\]\)"):
+        module.select(larger, "tfixup=7")
+    with pytest.raises(ValueError, match=r"no variants \['pre_ln'\] in the piece"):
+        module.select(larger, "pre_ln=2")
     with pytest.raises(ValueError, match=r"new\.json: budget_steps 200 differs from old\.json's 100"):
         module.merge([old, {**other, "budget_steps": 200}], ["old.json", "new.json"])
