@@ -208,22 +208,16 @@ def tasks_vec_env(spec: MetaTestSpec) -> DummyVecEnv:
     :param spec: the meta-test
     :return: the vectorised envs
     """
-    env_id, split, n_episodes, kwargs, wrapper_class = (
-        spec.env_id,
-        spec.split,
-        spec.n_episodes,
-        spec.env_kwargs,
-        spec.wrapper_class,
-    )
+    env_id, split = spec.env_id, spec.split
 
     def make(task_index: int | None) -> Callable[[], gym.Env]:
         def factory() -> gym.Env:
-            env = gym.make(env_id, split=split, task_index=task_index, episodes_per_trial=n_episodes, **kwargs)
-            return env if wrapper_class is None else wrapper_class(env)
+            env = gym.make(env_id, split=split, task_index=task_index, episodes_per_trial=spec.n_episodes, **spec.env_kwargs)
+            return env if spec.wrapper_class is None else spec.wrapper_class(env)
 
         return factory
 
-    probe = gym.make(env_id, **kwargs)
+    probe = gym.make(env_id, **spec.env_kwargs)
     try:
         sampler = probe.get_wrapper_attr("task_sampler")
     except AttributeError:

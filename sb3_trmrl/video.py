@@ -123,7 +123,7 @@ def record_trial(
         devices = [model.device.index or 0] if model.device.type == "cuda" else []
         with imageio.get_writer(path, **timing) as writer, th.random.fork_rng(devices=devices):  # type: ignore[arg-type]
             th.manual_seed(spec.seed)
-            summary = _play(model, vec_env, task, writer, stride, spec, caption, scale)
+            summary = _play(model, vec_env, env, task, writer, stride, spec, caption, scale)
     finally:
         vec_env.close()
     return {"output": str(path), **summary}
@@ -132,6 +132,7 @@ def record_trial(
 def _play(
     model: BaseAlgorithm,
     vec_env: VecEnv,
+    env: gym.Env,
     task: int,
     writer: Any,
     stride: int,
@@ -144,7 +145,6 @@ def _play(
     ``stride``-th rendered frame of the ``task``-th env until its trial ends; the trial's last frame is lost to the
     reset.
     """
-    env = vec_env.unwrapped.envs[task]  # type: ignore[attr-defined]
     written, filming = [0], [True]
 
     def render(step: int) -> None:
