@@ -46,7 +46,6 @@ import platform
 import sys
 import time
 import warnings
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -68,7 +67,7 @@ from sb3_trmrl.meta_tests import MetaTestSpec
 from sb3_trmrl.metaworld_evaluation import evaluate_metaworld, metaworld_benchmark
 from sb3_trmrl.plots import plot_adaptation, plot_learning_curve, plot_online_reward, plot_working_memory_pca, task_scalar
 from sb3_trmrl.points import Point, train_point
-from sb3_trmrl.run_folders import RunFolder
+from sb3_trmrl.run_folders import RunFolder, saved_model_steps
 from sb3_trmrl.training import Run
 
 #: the default run folder (``--runs-folder``)
@@ -271,12 +270,6 @@ def _mean_adaptation(by_method: dict[str, list[dict[str, Any]]]) -> dict[str, di
     return merged
 
 
-def _model_steps(path: Path) -> int:
-    """The step count saved in an SB3 model zip (its ``data`` entry)."""
-    with zipfile.ZipFile(path) as archive:
-        return int(json.loads(archive.read("data"))["num_timesteps"])
-
-
 #: how ``MetaEvalCallback`` keeps ``best/`` (:func:`~sb3_trmrl.evaluation.meta_eval_rank`), and how it did before
 RANK_RULE = "the first of the models with the highest score, then mean return"
 FORMER_RANK_RULE = "the first of the models with the highest score (MetaEvalCallback before ties went by the return)"
@@ -310,7 +303,7 @@ def _selection(folder: Path) -> dict[str, Any] | None:
     if not (folder / BEST_MODEL).exists():
         raise SystemExit(f"{folder} was validated on the train split but has no {BEST_MODEL}")
     best, rule = max(records, key=meta_eval_rank), RANK_RULE  # max keeps the first of equal ranks, as the callback
-    saved = _model_steps(folder / BEST_MODEL)
+    saved = saved_model_steps(folder / BEST_MODEL)
     former = max(records, key=lambda record: record["score"])
     if saved != best["timesteps"] and saved == former["timesteps"]:  # kept before ties went by the return
         best, rule = former, FORMER_RANK_RULE

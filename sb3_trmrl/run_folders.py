@@ -38,6 +38,7 @@ __all__ = [
     "claim_new_run_folder",
     "numbered_run_folders",
     "read_run_config",
+    "saved_model_steps",
 ]
 
 LOCK_FILE = ".lock"
@@ -51,6 +52,19 @@ NORMALIZATION_FILE = "vecnormalize.pkl"
 META_TEST_FILE = "meta_test.json"
 #: the crash-safe checkpoints (:mod:`sb3_trmrl.checkpoints`)
 CHECKPOINTS_FOLDER = "checkpoints"
+
+
+def saved_model_steps(model_path: Path) -> int:
+    """
+    The env steps an SB3 model zip has trained: the ``num_timesteps`` of its ``data`` entry, read without loading
+    the model.
+
+    :param model_path: an SB3 model zip (a run's ``model.zip``, ``best/best_model.zip``, a checkpoint)
+    """
+    import zipfile
+
+    with zipfile.ZipFile(model_path) as archive:
+        return int(json.loads(archive.read("data"))["num_timesteps"])
 
 
 class RunFolderLock:
@@ -254,12 +268,7 @@ class RunFolder:
 
     def model_steps(self) -> int | None:
         """The env steps the final model has trained (its own count, from the zip), None before it exists."""
-        import zipfile
-
-        if not self.model_path.exists():
-            return None
-        with zipfile.ZipFile(self.model_path) as archive:
-            return int(json.loads(archive.read("data"))["num_timesteps"])
+        return saved_model_steps(self.model_path) if self.model_path.exists() else None
 
     def is_finished(self, budget: int | None = None) -> bool:
         """

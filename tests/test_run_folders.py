@@ -95,3 +95,16 @@ def test_a_lock_whose_holder_record_cannot_be_written_is_given_back(tmp_path, mo
         RunFolderLock(tmp_path / "run").try_acquire()
     monkeypatch.undo()
     assert RunFolderLock(tmp_path / "run").try_acquire()
+
+
+def test_saved_model_steps_reads_what_sb3_saved(tmp_path):
+    from stable_baselines3 import PPO
+
+    from sb3_trmrl.run_folders import RunFolder, saved_model_steps
+
+    model = PPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(128)
+    model.save(tmp_path / "model.zip")
+    assert saved_model_steps(tmp_path / "model.zip") == model.num_timesteps == 128
+    assert RunFolder(tmp_path).model_steps() == 128
+    assert RunFolder(tmp_path / "empty").model_steps() is None
