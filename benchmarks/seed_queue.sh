@@ -37,7 +37,9 @@ for seed in 3 4; do
 done
 run TrMRL-HalfCheetahDir-v0 2000000 trmrl:1 benchmarks/runs_halfcheetahdir $OUT/halfcheetahdir/trmrl_seed1.json
 run TrMRL-AntDir-v0 2000000 trmrl:1 benchmarks/runs_antdir $OUT/antdir/trmrl_seed1.json
-# A third seed of every method on HalfCheetahDir, then on AntDir (the baselines first: they are the cheap ones)
+# HalfCheetahDir, then AntDir: a third seed of every method (the baselines first: they are the cheap ones), then
+# the seeds the exact test needs for TrMRL > MLP at Holm p < 0.05 over the env's two claims: 4 TrMRL seeds against
+# 5 MLP seeds (2 / C(9, 4) = 0.016, doubled by Holm 0.032; 4 against 4 can reach only 0.057)
 for env in HalfCheetahDir AntDir; do
     folder=benchmarks/runs_$(echo $env | tr '[:upper:]' '[:lower:]')
     piece=$OUT/$(echo $env | tr '[:upper:]' '[:lower:]')
@@ -47,6 +49,10 @@ for env in HalfCheetahDir AntDir; do
         done
     done
     run TrMRL-$env-v0 2000000 trmrl:2 $folder $piece/trmrl_seed2.json
+    for seed in 3 4; do
+        run TrMRL-$env-v0 2000000 mlp:$seed $folder $piece/mlp_seed$seed.json
+    done
+    run TrMRL-$env-v0 2000000 trmrl:3 $folder $piece/trmrl_seed3.json
 done
 # RL² on HalfCheetahVel had 2 seeds: a third, ~3.8 core-hours (ppo_lstm.yml's 8 envs)
 run TrMRL-HalfCheetahVel-v0 2000000 rl2:2 benchmarks/runs_halfcheetahvel $OUT/halfcheetahvel/rl2_seed2.json \
