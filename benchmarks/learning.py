@@ -252,7 +252,7 @@ def mean_online_curves(by_method: dict[str, list[dict[str, Any]]], n_episodes_sh
 def _mean_adaptation(by_method: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, Any]]:
     """
     The per-episode-index returns (and success) of each method, pooled over its seeds' held-out tasks: the
-    mean over every (seed, task) trial and, as error bars, their standard deviation, so that the plot shows
+    mean over every (seed, task) trial and, as error bars, their standard deviation ("std over trials"), so that the plot shows
     one line per method and every bar means the same thing.
     """
     merged = {}
@@ -635,7 +635,7 @@ def main() -> None:
     print(json.dumps(report["summary"], indent=2))
     if finished:
         plot_learning_curve([folders[run] for run in finished], output.with_suffix(".learning.png"), [m for m, _ in finished])
-        plot_adaptation(_mean_adaptation(by_method), output.with_suffix(".adaptation.png"))
+        plot_adaptation(_mean_adaptation(by_method), output.with_suffix(".adaptation.png"), spread="std over trials")
         plot_online_reward(mean_online_curves(by_method), output.with_suffix(".online.png"))
 
 

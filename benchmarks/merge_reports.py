@@ -217,7 +217,7 @@ def main() -> None:
     report["commands"].append("python " + " ".join(sys.argv))
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(report, indent=2))
-    plot_adaptation(seed_adaptation(report), args.output.with_suffix(".adaptation.png"))
+    plot_adaptation(seed_adaptation(report), args.output.with_suffix(".adaptation.png"), spread="std over seeds")
     plot_online_reward(first_seed_online(report), args.output.with_suffix(".online.png"))
     print(json.dumps(report["summary"], indent=2))
 

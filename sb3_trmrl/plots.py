@@ -212,13 +212,21 @@ def meta_eval_curve(folder: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     return steps, np.array([points[s] for s in steps])
 
 
-def plot_adaptation(results: dict[str, dict[str, Any]], output: str | os.PathLike, bound: float | None = None) -> None:
+def plot_adaptation(
+    results: dict[str, dict[str, Any]],
+    output: str | os.PathLike,
+    bound: float | None = None,
+    spread: str = "std over tasks",
+) -> None:
     """
-    Mean (± std over tasks) return, and success rate if any, per episode index of a meta-test trial.
+    Mean (± a spread, by default the std over tasks) return, and success rate if any, per episode index of a
+    meta-test trial.
 
     :param results: label -> ``MetaEvalResult.to_dict()``
     :param output: PNG path
     :param bound: the memoryless bound per episode, drawn as a dashed line (None: no line)
+    :param spread: what ``returns_std_per_episode`` holds, for the title (e.g. ``"std over seeds"`` for the seed
+        means of several runs)
     """
     plt = pyplot()
     with_success = any(r.get("success_per_episode") is not None for r in results.values())
@@ -232,7 +240,7 @@ def plot_adaptation(results: dict[str, dict[str, Any]], output: str | os.PathLik
     if bound is not None:
         axes[0, 0].axhline(bound, color="k", linestyle="--", label=f"memoryless bound ({bound:.2f})")
     axes[0, 0].set(
-        title="Adaptation across episodes (held-out tasks)\nerror bars: std over tasks",
+        title=f"Adaptation across episodes (held-out tasks)\nerror bars: {spread}",
         xlabel="episode in trial",
         ylabel="return",
     )
