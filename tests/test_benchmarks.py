@@ -669,3 +669,13 @@ def test_merged_ablation_reports_join_the_seeds_and_recompute_the_statistics() -
         module.select(larger, "pre_ln=2")
     with pytest.raises(ValueError, match=r"new\.json: budget_steps 200 differs from old\.json's 100"):
         module.merge([old, {**other, "budget_steps": 200}], ["old.json", "new.json"])
+
+
+def test_main_statistics_rebuild_from_the_committed_reports(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every env of the committed ``main_statistics.json`` comes out of the reports it names, as they are committed."""
+    statistics = _script("main_statistics")
+    committed = json.loads((ROOT / "benchmarks" / "results" / "main_statistics.json").read_text())
+    monkeypatch.chdir(ROOT)  # the file names its reports relative to the repository
+    for name, env in committed["envs"].items():
+        rebuilt = statistics.env_statistics(name, [Path(path) for path in env["reports"]])
+        assert json.loads(json.dumps(rebuilt)) == env, name
