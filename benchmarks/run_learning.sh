@@ -71,7 +71,7 @@ $PY benchmarks/main_statistics.py --output $OUT/main_statistics.json --env Point
     --env HalfCheetahVel $H/main.json $H/mlp_seed3.json $H/oracle_seed3.json $H/mlp_seed4.json $H/oracle_seed4.json \
     --env HalfCheetahDir $OUT/halfcheetahdir/main.json $OUT/halfcheetahdir/{trmrl_seed1,trmrl_seed2,trmrl_seed3}.json \
     $OUT/halfcheetahdir/{mlp_seed1,mlp_seed2,mlp_seed3,mlp_seed4,oracle_seed1,oracle_seed2}.json \
-    --env AntDir $OUT/antdir/main.json $OUT/antdir/trmrl_seed1.json
+    --env AntDir $OUT/antdir/main.json $OUT/antdir/trmrl_seed1.json $OUT/antdir/mlp_seed1.json
 # HalfCheetahDir's seeds as one report (its adaptation plot: mean and std over seeds)
 $PY benchmarks/merge_reports.py $OUT/halfcheetahdir/main.json $OUT/halfcheetahdir/{trmrl_seed1,trmrl_seed2,trmrl_seed3}.json \
     $OUT/halfcheetahdir/{mlp_seed1,mlp_seed2,mlp_seed3,mlp_seed4,oracle_seed1,oracle_seed2}.json \
