@@ -66,13 +66,12 @@ wait
 # Seeds added by benchmarks/seed_queue.sh (one learning.py piece per run), then the statistics of the main tables
 # (TrMRL against each baseline per env, benchmarks/results/main_statistics.json) from every report and piece
 benchmarks/seed_queue.sh
+# HalfCheetahDir's seeds as one report (its adaptation plot: mean and std over seeds)
+D=$OUT/halfcheetahdir
+$PY benchmarks/merge_reports.py $D/main.json $D/{trmrl_seed1,trmrl_seed2,trmrl_seed3}.json \
+    $D/{mlp_seed1,mlp_seed2,mlp_seed3,mlp_seed4,oracle_seed1,oracle_seed2}.json --output $D/all_seeds.json
 H=$OUT/halfcheetahvel
 $PY benchmarks/main_statistics.py --output $OUT/main_statistics.json --env PointGoal $OUT/pointgoal/trmrl.json \
     --env HalfCheetahVel $H/main.json $H/mlp_seed3.json $H/oracle_seed3.json $H/mlp_seed4.json $H/oracle_seed4.json \
-    --env HalfCheetahDir $OUT/halfcheetahdir/main.json $OUT/halfcheetahdir/{trmrl_seed1,trmrl_seed2,trmrl_seed3}.json \
-    $OUT/halfcheetahdir/{mlp_seed1,mlp_seed2,mlp_seed3,mlp_seed4,oracle_seed1,oracle_seed2}.json \
+    --env HalfCheetahDir $D/all_seeds.json \
     --env AntDir $OUT/antdir/main.json $OUT/antdir/trmrl_seed1.json $OUT/antdir/mlp_seed1.json
-# HalfCheetahDir's seeds as one report (its adaptation plot: mean and std over seeds)
-$PY benchmarks/merge_reports.py $OUT/halfcheetahdir/main.json $OUT/halfcheetahdir/{trmrl_seed1,trmrl_seed2,trmrl_seed3}.json \
-    $OUT/halfcheetahdir/{mlp_seed1,mlp_seed2,mlp_seed3,mlp_seed4,oracle_seed1,oracle_seed2}.json \
-    --output $OUT/halfcheetahdir/all_seeds.json
