@@ -252,8 +252,8 @@ def mean_online_curves(by_method: dict[str, list[dict[str, Any]]], n_episodes_sh
 def _mean_adaptation(by_method: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, Any]]:
     """
     The per-episode-index returns (and success) of each method, pooled over its seeds' held-out tasks: the
-    mean over every (seed, task) trial and, as error bars, their standard deviation ("std over trials"), so that the plot shows
-    one line per method and every bar means the same thing.
+    mean over every (seed, task) trial and, as error bars, their standard deviation ("std over trials"), so
+    that the plot shows one line per method and every bar means the same thing.
     """
     merged = {}
     for method, results in by_method.items():

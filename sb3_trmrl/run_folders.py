@@ -16,6 +16,7 @@ import json
 import os
 import socket
 import time
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
@@ -61,8 +62,6 @@ def saved_model_steps(model_path: Path) -> int:
 
     :param model_path: an SB3 model zip (a run's ``model.zip``, ``best/best_model.zip``, a checkpoint)
     """
-    import zipfile
-
     with zipfile.ZipFile(model_path) as archive:
         return int(json.loads(archive.read("data"))["num_timesteps"])
 
