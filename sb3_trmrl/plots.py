@@ -248,9 +248,10 @@ def plot_adaptation(
         axes[0, 1].set(title="Success per episode", xlabel="episode in trial", ylabel="success rate", ylim=(-0.05, 1.05))
     for axis in axes[0]:
         axis.grid(alpha=0.3)
-        axis.legend()
+        # below the axes, where no curve or error bar can be hidden under it
+        axis.legend(loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=2, fontsize="small")
     figure.tight_layout()
-    figure.savefig(output, dpi=120)
+    figure.savefig(output, dpi=120, bbox_inches="tight")
     plt.close(figure)
 
 

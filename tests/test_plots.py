@@ -4,10 +4,20 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import pytest
 
-from sb3_trmrl.plots import format_env_steps, meta_eval_curve, meta_eval_title, task_scalar, training_seconds
+from sb3_trmrl.plots import (
+    format_env_steps,
+    meta_eval_curve,
+    meta_eval_title,
+    plot_adaptation,
+    pyplot,
+    task_scalar,
+    training_seconds,
+)
 
 
 def _run(folder: Path, *splits: str) -> Path:
@@ -68,3 +78,22 @@ def test_training_seconds_sums_the_resumed_segments(tmp_path: Path) -> None:
     (tmp_path / "progress_before_400.csv").write_text(header + "3,200\n7,400\n9,480\n")  # cut after 400: 9 s
     (tmp_path / "progress.csv").write_text(header + "2,600\n5,800\n")
     assert training_seconds(tmp_path) == 14.0
+
+
+def test_plot_adaptation_keeps_its_legend_off_the_curves(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # three methods whose error bars fill the axes: a legend inside them would hide a curve
+    plt = pyplot()
+    figures: list[Any] = []
+    monkeypatch.setattr(plt, "close", figures.append)
+    results = {
+        label: {"n_episodes": 6, "returns_per_episode": [mean] * 6, "returns_std_per_episode": [40.0] * 6}
+        for label, mean in (("trmrl (3 seeds)", 300.0), ("mlp (2 seeds)", 200.0), ("oracle (2 seeds)", 450.0))
+    }
+    plot_adaptation(results, tmp_path / "adaptation.png", spread="std over seeds")
+    (figure,) = figures
+    figure.canvas.draw()
+    (axis,) = figure.axes
+    legend, frame = axis.get_legend().get_window_extent(), axis.get_window_extent()
+    monkeypatch.undo()
+    plt.close(figure)
+    assert legend.y1 <= frame.y0 and (tmp_path / "adaptation.png").stat().st_size > 0
