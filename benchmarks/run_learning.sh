@@ -66,12 +66,15 @@ wait
 # Seeds added by benchmarks/seed_queue.sh (one learning.py piece per run), then the statistics of the main tables
 # (TrMRL against each baseline per env, benchmarks/results/main_statistics.json) from every report and piece
 benchmarks/seed_queue.sh
-# HalfCheetahDir's seeds as one report (its adaptation plot: mean and std over seeds)
+# HalfCheetahDir's and AntDir's seeds as one report each (their adaptation plots: mean and std over seeds)
 D=$OUT/halfcheetahdir
 $PY benchmarks/merge_reports.py $D/main.json $D/{trmrl_seed1,trmrl_seed2,trmrl_seed3}.json \
     $D/{mlp_seed1,mlp_seed2,mlp_seed3,mlp_seed4,oracle_seed1,oracle_seed2}.json --output $D/all_seeds.json
+A=$OUT/antdir
+$PY benchmarks/merge_reports.py $A/main.json $A/{trmrl_seed1,trmrl_seed2}.json $A/{mlp_seed1,mlp_seed2,oracle_seed1,oracle_seed2}.json \
+    --output $A/all_seeds.json
 H=$OUT/halfcheetahvel
 $PY benchmarks/main_statistics.py --output $OUT/main_statistics.json --env PointGoal $OUT/pointgoal/trmrl.json \
     --env HalfCheetahVel $H/main.json $H/mlp_seed3.json $H/oracle_seed3.json $H/mlp_seed4.json $H/oracle_seed4.json \
     --env HalfCheetahDir $D/all_seeds.json \
-    --env AntDir $OUT/antdir/main.json $OUT/antdir/trmrl_seed1.json $OUT/antdir/mlp_seed1.json
+    --env AntDir $A/all_seeds.json
