@@ -71,7 +71,7 @@ D=$OUT/halfcheetahdir
 $PY benchmarks/merge_reports.py $D/main.json $D/{trmrl_seed1,trmrl_seed2,trmrl_seed3}.json \
     $D/{mlp_seed1,mlp_seed2,mlp_seed3,mlp_seed4,oracle_seed1,oracle_seed2}.json --output $D/all_seeds.json
 A=$OUT/antdir
-$PY benchmarks/merge_reports.py $A/main.json $A/{trmrl_seed1,trmrl_seed2}.json $A/{mlp_seed1,mlp_seed2,oracle_seed1,oracle_seed2}.json \
+$PY benchmarks/merge_reports.py $A/main.json $A/{trmrl_seed1,trmrl_seed2}.json $A/{mlp_seed1,mlp_seed2,mlp_seed3,oracle_seed1,oracle_seed2}.json \
     --output $A/all_seeds.json
 H=$OUT/halfcheetahvel
 $PY benchmarks/main_statistics.py --output $OUT/main_statistics.json --env PointGoal $OUT/pointgoal/trmrl.json \

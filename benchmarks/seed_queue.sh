@@ -54,6 +54,10 @@ for env in HalfCheetahDir AntDir; do
     done
     run TrMRL-$env-v0 2000000 trmrl:3 $folder $piece/trmrl_seed3.json
 done
+# AntDir's oracle > TrMRL is a large effect too (d 3.7 at 3 seeds): 5 oracle seeds against TrMRL's 4 for its verdict
+for seed in 3 4; do
+    run TrMRL-AntDir-v0 2000000 oracle:$seed benchmarks/runs_antdir $OUT/antdir/oracle_seed$seed.json
+done
 # RL² on HalfCheetahVel had 2 seeds: a third, ~3.8 core-hours (ppo_lstm.yml's 8 envs)
 run TrMRL-HalfCheetahVel-v0 2000000 rl2:2 benchmarks/runs_halfcheetahvel $OUT/halfcheetahvel/rl2_seed2.json \
     --ood "velocity_range:(3,4)"
