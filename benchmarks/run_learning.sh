@@ -75,6 +75,6 @@ $PY benchmarks/merge_reports.py $A/main.json $A/{trmrl_seed1,trmrl_seed2}.json $
     --output $A/all_seeds.json
 H=$OUT/halfcheetahvel
 $PY benchmarks/main_statistics.py --output $OUT/main_statistics.json --env PointGoal $OUT/pointgoal/trmrl.json \
-    --env HalfCheetahVel $H/main.json $H/mlp_seed3.json $H/oracle_seed3.json $H/mlp_seed4.json $H/oracle_seed4.json \
+    --env HalfCheetahVel $H/main.json $H/mlp_seed3.json $H/oracle_seed3.json $H/mlp_seed4.json $H/oracle_seed4.json $H/rl2_seed2.json \
     --env HalfCheetahDir $D/all_seeds.json \
     --env AntDir $A/all_seeds.json
