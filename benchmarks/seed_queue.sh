@@ -54,7 +54,8 @@ for env in HalfCheetahDir AntDir; do
     done
     run TrMRL-$env-v0 2000000 trmrl:3 $folder $piece/trmrl_seed3.json
 done
-# AntDir's oracle > TrMRL is a large effect too (d 3.7 at 3 seeds): 5 oracle seeds against TrMRL's 4 for its verdict
+# AntDir's oracle > TrMRL is a large effect too (d 3.7 at 3 seeds): with TrMRL > MLP at 4 against 5 (the family's
+# smaller p), Holm needs only 4 oracle seeds against TrMRL's 4 (0.029 < 0.05); seed 4 adds power
 for seed in 3 4; do
     run TrMRL-AntDir-v0 2000000 oracle:$seed benchmarks/runs_antdir $OUT/antdir/oracle_seed$seed.json
 done
